@@ -1,0 +1,99 @@
+"""The project's one exception tree.
+
+Every error raised on purpose by stepstl derives from :class:`StepError` and also from the
+builtin exception a caller would naturally catch (``ValueError`` for bad values, ``KeyError``
+for registry misses, ``ImportError`` for missing optional dependencies). Messages say what was
+expected, what was received and what to do next.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class StepError(Exception):
+    """Root of every exception stepstl raises on purpose."""
+
+
+class FormulaError(StepError, ValueError):
+    """An STL formula was built with invalid parts (bad interval, bad threshold, ...)."""
+
+
+class StlSyntaxError(FormulaError):
+    """STL text could not be parsed.
+
+    Attributes:
+        text: the full input text.
+        line: 1-based line of the error.
+        column: 1-based column of the error.
+        excerpt: the offending line with a caret under the column.
+        hint: what to do about it.
+    """
+
+    def __init__(self, message: str, *, text: str, line: int, column: int, hint: str) -> None:
+        self.text = text
+        self.line = line
+        self.column = column
+        self.hint = hint
+        self.excerpt = caret_excerpt(text, line, column)
+        super().__init__(
+            f"{message} at line {line}, column {column}:\n{self.excerpt}\nhint: {hint}"
+        )
+
+
+class TraceError(StepError, ValueError):
+    """A trace (signal samples) is malformed: empty, ragged, NaN, wrong shape."""
+
+
+class UnknownSignalError(TraceError, KeyError):
+    """A formula refers to a signal the trace does not have."""
+
+    def __str__(self) -> str:  # KeyError would quote the message; keep it readable
+        return str(self.args[0]) if self.args else ""
+
+
+class MonitorError(StepError, ValueError):
+    """An online monitor was used in a way it does not support."""
+
+
+class DependencyNotInstalled(StepError, ImportError):
+    """An optional heavy dependency is needed but not installed."""
+
+
+class RegistryError(StepError, KeyError):
+    """A name was looked up in a registry (skills, predicates, backends) and not found."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+def caret_excerpt(text: str, line: int, column: int) -> str:
+    """Return the ``line``-th line of ``text`` with a caret under ``column`` (both 1-based)."""
+    lines = text.splitlines() or [""]
+    row = lines[min(max(line, 1), len(lines)) - 1]
+    return f"    {row}\n    {' ' * max(column - 1, 0)}^"
+
+
+def one_of(names: Iterable[str]) -> str:
+    """Format a sorted list of valid names for a 'did you mean' message."""
+    shown = sorted(set(names))
+    return ", ".join(repr(n) for n in shown) if shown else "(none)"
+
+
+def require_package(module: str, *, extra: str, purpose: str):
+    """Import and return ``module``, or raise :class:`DependencyNotInstalled` with an install hint.
+
+    Args:
+        module: importable module name, e.g. ``"torch"``.
+        extra: the stepstl extra that installs it, e.g. ``"torch"``.
+        purpose: what the caller needs it for, for the message.
+    """
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:  # pragma: no cover - exercised only without the extra
+        raise DependencyNotInstalled(
+            f"{purpose} needs the optional dependency {module!r}, which is not installed; "
+            f"install it with: pip install -c constraints.txt -e \".[{extra}]\""
+        ) from exc
