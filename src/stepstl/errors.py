@@ -97,3 +97,42 @@ def require_package(module: str, *, extra: str, purpose: str):
             f"{purpose} needs the optional dependency {module!r}, which is not installed; "
             f"install it with: pip install -c constraints.txt -e \".[{extra}]\""
         ) from exc
+
+
+class ScenarioError(StepError, ValueError):
+    """A simulation scenario (YAML) is malformed or cannot be placed (unknown keys, overlaps)."""
+
+
+class SimError(StepError, RuntimeError):
+    """The simulator failed at run time (rendering backend, unstable physics, bad action)."""
+
+
+class PerceptionError(StepError, ValueError):
+    """Perception inputs are malformed (image shapes, intrinsics, empty masks)."""
+
+
+class SceneError(StepError, ValueError):
+    """A scene description is malformed: unknown keys, bad geometry, duplicate names, ..."""
+
+
+class UnknownEntityError(SceneError, KeyError):
+    """A scene was asked for an entity it does not have; the message lists the valid names."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class PredicateError(StepError, ValueError):
+    """A predicate was given bad parameters or a robot state of the wrong shape."""
+
+
+class SpecError(StepError, ValueError):
+    """A task specification failed validation or could not be compiled.
+
+    Attributes:
+        issues: every problem found (``stepstl.spec.Issue`` records), in document order.
+    """
+
+    def __init__(self, message: str, issues: tuple = ()) -> None:
+        self.issues = tuple(issues)
+        super().__init__(message)

@@ -1,0 +1,315 @@
+r"""Exact (max/min) robustness, vectorized over whole traces.
+
+Semantics, for a trace of N samples and a step t in [0, N):
+
+* rho(true, t) = +inf;  rho(sum_i w_i x_i >= c, t) = sum_i w_i x_i(t) - c  (``>`` alike);
+  rho(sum_i w_i x_i <= c, t) = c - sum_i w_i x_i(t)  (``<`` alike);
+* rho(not p) = -rho(p);  and / or = min / max over operands;
+  rho(p -> q) = max(-rho(p), rho(q));
+* rho(F[a,b] p, t) = max over t' in W;  rho(G[a,b] p, t) = min over t' in W, where
+  W = [t+a, t+b] cut at the last sample N-1;
+* rho(p U[a,b] q, t) = max over t' in W of min(rho(q, t'), min over tau in [t, t'] of rho(p, tau)).
+
+Finite traces: a window that runs past the last sample is cut there; an empty window gives the
+identity of its operator (max over nothing = -inf, min over nothing = +inf).
+
+Cost: every sliding window and bounded until costs O(N log w) with w the window width, in a
+handful of whole-array NumPy passes (windows are built by doubling: the extremum over 2^k
+samples from those over 2^(k-1)). For w >= 2^15 sliding windows switch to the van Herk /
+Gil-Werman block algorithm, O(N) whatever w.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from stepstl.errors import TraceError
+from stepstl.stl.ast import (
+    Always, And, Eventually, Formula, Implies, Not, Or, Predicate, TrueF, Until, horizon,
+)
+from stepstl.stl.trace import as_signals
+
+INF = math.inf
+Atom = Callable[[Formula], np.ndarray]
+Neg = Callable[[np.ndarray], np.ndarray]
+
+# Widths from which sliding windows use the O(N) block algorithm instead of doubling.
+_BLOCK_WIDTH = 1 << 15
+# Samples per chunk of whole-trace evaluation (at least 4x the horizon).
+_CHUNK = 1 << 13
+
+
+def _negate(x: np.ndarray) -> np.ndarray:
+    return np.negative(x)
+
+
+# --------------------------------------------------------------------------------------------
+# Sliding windows
+
+
+def _forward_doubling(x: np.ndarray, width: int, ufunc: np.ufunc) -> np.ndarray:
+    """out[..., i] = ufunc-reduce of x[..., i : i+width], cut at the end (a new array)."""
+    n = x.shape[-1]
+    width = min(width, n)
+    y = x.copy()
+    span = 1
+    # Forward in-place updates only read entries not yet overwritten (i + span > i).
+    while 2 * span <= width:
+        ufunc(y[..., : n - span], y[..., span:], out=y[..., : n - span])
+        span *= 2
+    rest = width - span
+    if rest:  # combine two overlapping windows of `span` samples; the tail already covers
+        ufunc(y[..., : n - rest], y[..., rest:], out=y[..., : n - rest])
+    return y
+
+
+def _forward_blocks(x: np.ndarray, width: int, ufunc: np.ufunc, ident: float) -> np.ndarray:
+    """van Herk / Gil-Werman: prefix and suffix scans inside blocks of ``width`` samples."""
+    n = x.shape[-1]
+    nb = -(-n // width) + 1
+    buf = np.full(x.shape[:-1] + (nb * width,), ident)
+    buf[..., :n] = x
+    blocks = buf.reshape(x.shape[:-1] + (nb, width))
+    prefix = ufunc.accumulate(blocks, axis=-1).reshape(buf.shape)
+    suffix = ufunc.accumulate(blocks[..., ::-1], axis=-1)[..., ::-1].reshape(buf.shape)
+    return ufunc(suffix[..., :n], prefix[..., width - 1 : width - 1 + n])
+
+
+def sliding(x: np.ndarray, lo: int, hi: float, ufunc: np.ufunc) -> np.ndarray:
+    """out[..., t] = reduce of x[..., t+lo : t+hi+1] cut at the end; identity when empty.
+
+    Args:
+        x: samples, shape ``(..., N)``.
+        lo, hi: window offsets in steps (``hi`` may be inf).
+        ufunc: ``np.minimum`` (always) or ``np.maximum`` (eventually).
+    """
+    n = x.shape[-1]
+    ident = INF if ufunc is np.minimum else -INF
+    if lo >= n:
+        return np.full(x.shape, ident)
+    width = int(min(hi, n - 1) - lo + 1)
+    if width >= _BLOCK_WIDTH and width < n:
+        m = _forward_blocks(x, width, ufunc, ident)
+    else:
+        m = _forward_doubling(x, width, ufunc)
+    if lo:
+        m[..., : n - lo] = m[..., lo:]
+        m[..., n - lo :] = ident
+    return m
+
+
+# --------------------------------------------------------------------------------------------
+# Bounded until
+
+
+def _until_window(phi: np.ndarray, psi: np.ndarray, length: int) -> np.ndarray:
+    """V(s) = max over k < length, s+k < N, of min(psi(s+k), min phi[s..s+k]).
+
+    Segments [s, s+L) are summarized by (V_L, M_L) with M_L(s) = min phi[s..s+L-1]; two
+    consecutive segments combine as V = max(V1, min(M1, V2 shifted by L1)), M = min(M1, M2
+    shifted by L1) -- so V for any length is built from power-of-two segments by doubling.
+    """
+    n = phi.shape[-1]
+    length = min(length, n)
+    lv, lm, span = np.minimum(phi, psi), phi.copy(), 1  # the current power-of-two segment
+    av = am = None  # the accumulated segment, covering `alen` samples
+    alen = 0
+    remaining = length
+    while True:
+        if remaining & 1:
+            if av is None:
+                av, am = lv.copy(), lm.copy()
+            else:
+                k = n - alen
+                if k > 0:
+                    np.maximum(av[..., :k], np.minimum(am[..., :k], lv[..., alen:]), out=av[..., :k])
+                    np.minimum(am[..., :k], lm[..., alen:], out=am[..., :k])
+            alen += span
+        remaining >>= 1
+        if not remaining:
+            return av
+        k = n - span
+        if k > 0:
+            np.maximum(lv[..., :k], np.minimum(lm[..., :k], lv[..., span:]), out=lv[..., :k])
+            np.minimum(lm[..., :k], lm[..., span:], out=lm[..., :k])
+        span *= 2
+
+
+def until(phi: np.ndarray, psi: np.ndarray, lo: int, hi: float) -> np.ndarray:
+    """Bounded until ``phi U[lo,hi] psi`` on robustness signals of shape ``(..., N)``.
+
+    rho(t) = min(min phi[t..t+lo], V(t+lo)) with V the until over a window of hi-lo+1 steps
+    starting at t+lo (see :func:`_until_window`); -inf when t+lo is past the last sample.
+    """
+    n = phi.shape[-1]
+    if lo >= n:
+        return np.full(phi.shape, -INF)
+    width = int(min(hi, n - 1) - lo + 1)
+    out = _until_window(phi, psi, width)
+    if lo:
+        out[..., : n - lo] = out[..., lo:]
+        out[..., n - lo :] = -INF
+        np.minimum(out, sliding(phi, 0, lo, np.minimum), out=out)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The evaluator
+
+
+def evaluate(phi: Formula, atom: Atom, neg: Neg = _negate) -> np.ndarray:
+    """Robustness signal of ``phi`` given the signal of each atom (predicate or ``true``).
+
+    Args:
+        phi: the formula.
+        atom: returns the robustness signal, shape ``(..., N)``, of a predicate or ``true``.
+        neg: negation of a robustness signal (plain ``-x``; the online monitor swaps bounds).
+
+    Shared subformulas are evaluated once.
+    """
+    memo: dict[Formula, np.ndarray] = {}
+
+    def ev(node: Formula) -> np.ndarray:
+        hit = memo.get(node)
+        if hit is not None:
+            return hit
+        match node:
+            case TrueF() | Predicate():
+                out = atom(node)
+            case Not(arg):
+                out = neg(ev(arg))
+            case And(args):
+                out = ev(args[0])
+                for a in args[1:]:
+                    out = np.minimum(out, ev(a))
+            case Or(args):
+                out = ev(args[0])
+                for a in args[1:]:
+                    out = np.maximum(out, ev(a))
+            case Implies(left, right):
+                out = np.maximum(neg(ev(left)), ev(right))
+            case Eventually(arg, lo, hi):
+                out = sliding(ev(arg), lo, hi, np.maximum)
+            case Always(arg, lo, hi):
+                out = sliding(ev(arg), lo, hi, np.minimum)
+            case Until(left, right, lo, hi):
+                out = until(ev(left), ev(right), lo, hi)
+            case _:
+                raise TypeError(f"not an STL formula: {node!r}")
+        memo[node] = out
+        return out
+
+    return ev(phi)
+
+
+def predicate_values(pred: Predicate, signals: dict[str, np.ndarray]) -> np.ndarray:
+    """``sign * (sum_i w_i x_i - c)``: the robustness signal of a predicate."""
+    (name, coef), *rest = pred.terms
+    acc = signals[name] * (coef * pred.sign)
+    for name, coef in rest:
+        acc = acc + signals[name] * (coef * pred.sign)
+    if pred.threshold:
+        acc = acc - pred.threshold * pred.sign
+    return acc
+
+
+def _atoms(signals: dict[str, np.ndarray], shape: tuple[int, ...]) -> Atom:
+    def atom(node: Formula) -> np.ndarray:
+        if isinstance(node, TrueF):
+            return np.full(shape, INF)
+        return predicate_values(node, signals)  # type: ignore[arg-type]
+
+    return atom
+
+
+def _check_formula(phi: object) -> Formula:
+    if not isinstance(phi, Formula):
+        raise TypeError(
+            f"expected an STL formula (stepstl.stl.Formula or parse(text)), got "
+            f"{type(phi).__name__}"
+        )
+    return phi
+
+
+def robustness_signal(phi: Formula, trace: Any) -> np.ndarray:
+    """Robustness of ``phi`` at every step of ``trace``.
+
+    Args:
+        phi: the formula (intervals in steps).
+        trace: signals of shape ``(N,)`` or a batch ``(..., N)`` (see :mod:`stepstl.stl.trace`).
+
+    Returns:
+        float64 array of the trace's shape; entry ``t`` is rho(phi, trace, t) under the
+        finite-trace convention.
+    """
+    phi = _check_formula(phi)
+    signals, shape = as_signals(trace, sorted(phi.signals()))
+    n = shape[-1]
+    hrz = horizon(phi)
+    chunk = max(_CHUNK, 4 * int(hrz)) if not math.isinf(hrz) else n
+    if n <= chunk + hrz:
+        return evaluate(phi, _atoms(signals, shape))
+    # rho at t reads only samples t .. t + hrz: evaluate in overlapping chunks so that every
+    # temporary stays small and cache-resident (large fresh arrays cost page faults).
+    out = np.empty(shape)
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        end = min(stop + int(hrz), n)
+        part = {k: v[..., start:end] for k, v in signals.items()}
+        value = evaluate(phi, _atoms(part, shape[:-1] + (end - start,)))
+        out[..., start:stop] = value[..., : stop - start]
+    return out
+
+
+def _check_t(t: object, n: int) -> int:
+    if isinstance(t, bool) or not isinstance(t, (int, np.integer)):
+        raise TraceError(f"t must be an integer step index, got {type(t).__name__} {t!r}")
+    if not 0 <= t < n:
+        raise TraceError(f"t = {t} is outside the trace, which has steps 0..{n - 1}")
+    return int(t)
+
+
+def robustness(phi: Formula, trace: Any, t: int = 0) -> float | np.ndarray:
+    """Robustness of ``phi`` at step ``t``, reading only samples ``t .. t + horizon(phi)``.
+
+    Returns:
+        a float for a single trace, an array of shape ``(...)`` for a batch.
+    """
+    phi = _check_formula(phi)
+    signals, shape = as_signals(trace, sorted(phi.signals()))
+    t = _check_t(t, shape[-1])
+    hrz = horizon(phi)
+    stop = shape[-1] if math.isinf(hrz) else min(shape[-1], t + int(hrz) + 1)
+    window = {k: v[..., t:stop] for k, v in signals.items()}
+    value = evaluate(phi, _atoms(window, shape[:-1] + (stop - t,)))[..., 0]
+    return float(value) if value.ndim == 0 else value
+
+
+def satisfies(phi: Formula, trace: Any, t: int = 0) -> bool | np.ndarray:
+    """Boolean satisfaction of ``phi`` at step ``t`` (strict ``>``/``<`` are strict here).
+
+    Evaluated exactly, not from the sign of robustness: each predicate becomes +1 where it
+    holds and -1 where it does not, and the min/max semantics above then compute the Boolean
+    semantics. Robustness > 0 implies satisfaction and robustness < 0 implies violation.
+    """
+    phi = _check_formula(phi)
+    signals, shape = as_signals(trace, sorted(phi.signals()))
+    t = _check_t(t, shape[-1])
+    hrz = horizon(phi)
+    stop = shape[-1] if math.isinf(hrz) else min(shape[-1], t + int(hrz) + 1)
+    window = {k: v[..., t:stop] for k, v in signals.items()}
+    sub = shape[:-1] + (stop - t,)
+
+    def atom(node: Formula) -> np.ndarray:
+        if isinstance(node, TrueF):
+            return np.full(sub, INF)
+        value = predicate_values(node, window)  # type: ignore[arg-type]
+        holds = value > 0 if node.op in (">", "<") else value >= 0  # type: ignore[union-attr]
+        return np.where(holds, 1.0, -1.0)
+
+    value = evaluate(phi, atom)[..., 0] > 0
+    return bool(value) if value.ndim == 0 else value

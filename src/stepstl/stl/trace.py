@@ -1,0 +1,100 @@
+"""Traces: named signals sampled at a fixed period, validated once at the boundary.
+
+A trace is any of:
+
+* a mapping from signal name to an array-like of samples, each of shape ``(N,)`` (or, for a
+  batch of traces, all of the same shape ``(..., N)``, time on the last axis);
+* a NumPy structured / record array with one field per signal, shape ``(N,)``;
+* a data frame (anything with ``.columns`` and ``frame[name]``, e.g. pandas or polars).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import numpy as np
+
+from stepstl.errors import TraceError, UnknownSignalError, one_of
+
+
+def available_names(trace: Any) -> list[str]:
+    """The signal names a trace offers, in its own order."""
+    if isinstance(trace, np.ndarray) and trace.dtype.names:
+        return list(trace.dtype.names)
+    if isinstance(trace, Mapping):
+        return [str(k) for k in trace.keys()]
+    columns = getattr(trace, "columns", None)
+    if columns is not None and hasattr(trace, "__getitem__"):
+        return [str(c) for c in columns]
+    raise TraceError(
+        "a trace must be a mapping from signal name to samples, a structured NumPy array or a "
+        f"data frame; got {type(trace).__name__}. Example: {{'x': [0.1, 0.2, 0.3]}}"
+    )
+
+
+def as_signals(trace: Any, names: Iterable[str]) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
+    """Extract and validate the signals ``names`` from ``trace``.
+
+    Returns:
+        ``(signals, shape)``: float64 arrays keyed by name, all of shape ``shape`` whose last
+        axis is time (``shape[-1] >= 1``).
+
+    Raises:
+        UnknownSignalError: a name is missing (the message lists the available ones).
+        TraceError: empty trace, arrays of different shapes, zero samples, NaN or infinite
+            samples, non-numeric data.
+    """
+    offered = available_names(trace)
+    if not offered:
+        raise TraceError("the trace has no signals; give at least one, e.g. {'x': [0.0, 1.0]}")
+    wanted = list(dict.fromkeys(names))
+    missing = [n for n in wanted if n not in offered]
+    if missing:
+        raise UnknownSignalError(
+            f"the formula reads signal(s) {one_of(missing)} that the trace does not have; "
+            f"available: {one_of(offered)}"
+        )
+    out: dict[str, np.ndarray] = {}
+    shape: tuple[int, ...] | None = None
+    first = None
+    for name in wanted:
+        raw = trace[name]
+        if hasattr(raw, "to_numpy"):
+            raw = raw.to_numpy()
+        try:
+            arr = np.asarray(raw, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise TraceError(
+                f"signal {name!r} must hold numbers, got {type(raw).__name__}: {exc}"
+            ) from None
+        if arr.ndim == 0:
+            raise TraceError(
+                f"signal {name!r} is a single number; give a sequence of samples, e.g. [{arr}]"
+            )
+        if shape is None:
+            shape, first = arr.shape, name
+        elif arr.shape != shape:
+            raise TraceError(
+                f"signals have different lengths: {first!r} has shape {shape}, {name!r} has "
+                f"shape {arr.shape}; every signal needs one sample per time step"
+            )
+        out[name] = arr
+    if shape is None:  # a formula with no signals (true/false): take the length from the trace
+        raw = trace[offered[0]]
+        shape = np.shape(raw.to_numpy() if hasattr(raw, "to_numpy") else raw)
+        if not shape:
+            raise TraceError(f"signal {offered[0]!r} is a single number; give a sequence")
+    if shape[-1] == 0:
+        raise TraceError("the trace is empty (0 samples); robustness needs at least one sample")
+    for name, arr in out.items():
+        # min and max propagate NaN and expose inf without a temporary mask array
+        if not (np.isfinite(arr.min()) and np.isfinite(arr.max())):
+            bad = np.argwhere(~np.isfinite(arr))[0]
+            value = arr[tuple(bad)]
+            raise TraceError(
+                f"signal {name!r} has a non-finite sample ({value}) at index "
+                f"{tuple(int(i) for i in bad) if arr.ndim > 1 else int(bad[0])}; "
+                "drop or interpolate missing samples before monitoring"
+            )
+    return out, tuple(shape)
