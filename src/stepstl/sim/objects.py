@@ -56,16 +56,16 @@ class KindInfo:
 
 KINDS: dict[str, KindInfo] = {
     "cube": KindInfo((0.02,), "(half_edge,)", "manipulated", "red", False, "box"),
-    "mug": KindInfo((0.04, 0.045), "(radius, half_height)", "support", "pink", False, "cylinder"),
-    "bowl": KindInfo((0.07, 0.025), "(radius, half_height)", "goal_region", "white", False,
+    "mug": KindInfo((0.04, 0.045), "(radius, half_height)", "manipulated", "pink", False, "cylinder"),
+    "bowl": KindInfo((0.07, 0.025), "(radius, half_height)", "support", "white", False,
                      "cylinder"),
-    "plate": KindInfo((0.09, 0.006), "(radius, half_height)", "goal_region", "white", False,
+    "plate": KindInfo((0.09, 0.006), "(radius, half_height)", "support", "white", False,
                       "cylinder"),
-    "tray": KindInfo((0.12, 0.09, 0.015), "(half_x, half_y, half_z)", "goal_region", "gray",
+    "tray": KindInfo((0.09, 0.065, 0.012), "(half_x, half_y, half_z)", "goal_region", "gray",
                      False, "box"),
     "chest": KindInfo((0.09, 0.07, 0.05), "(half_x, half_y, half_z)", "support", "brown", True,
                       "box"),
-    "stove": KindInfo((0.08,), "(radius,)", "obstacle", "black", True, "disc"),
+    "stove": KindInfo((0.05,), "(radius,)", "obstacle", "black", True, "disc"),
     "obstacle": KindInfo((0.025, 0.025, 0.1), "(half_x, half_y, half_z)", "obstacle", "gray",
                          True, "box"),
 }

@@ -97,7 +97,7 @@ class ScenarioConfig:
     seed: int = 0
     objects: tuple[ObjectSpec, ...] = ()
     workspace_lo: tuple[float, float, float] = (-0.30, 0.15, 0.0)
-    workspace_hi: tuple[float, float, float] = (0.30, 0.55, 0.35)
+    workspace_hi: tuple[float, float, float] = (0.30, 0.55, 0.30)
     min_separation: float = 0.015
 
     def spec(self, name: str) -> ObjectSpec:

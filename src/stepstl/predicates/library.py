@@ -1,0 +1,552 @@
+"""The predicate library: named margins mu_j(z; theta), positive when the predicate holds.
+
+Every predicate is written once over :mod:`stepstl.predicates._xp` and evaluates on numpy arrays
+(monitoring one sample, state shape ``()``) or torch tensors (MPC over predicted traces, state
+shape ``(B, T)``); it returns margins of the state's leading shape. Distances are in metres,
+speeds in m/s. Entities are looked up in the scene at every call, so references re-bind to their
+live poses. Geometry uses the circular signed-distance approximation of :mod:`stepstl.world`:
+``sd(p, e) = |p_xy - c_xy| - radius(e)``.
+
+A *subject* is ``"end_effector"`` or an entity name. The held object's centre is the
+end-effector point (see :mod:`stepstl.world.state`), so a held subject moves with the gripper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from stepstl.errors import PredicateError, RegistryError, UnknownEntityError, one_of
+from stepstl.predicates._xp import Ops, namespace
+from stepstl.world.scene import Scene
+from stepstl.world.state import RobotState
+
+END_EFFECTOR = "end_effector"
+
+#: Parameter kinds and what a value of each looks like.
+PARAM_KINDS = {
+    "entity": "an entity name from the scene",
+    "subject": "'end_effector' or an entity name",
+    "entities": "a list of entity names",
+    "vector3": "[x, y, z] in metres (an offset)",
+    "point": "[x, y, z] in metres (a position)",
+    "length": "a length in metres",
+    "speed": "a speed in m/s",
+    "axes": "a non-empty subset of 'xyz', e.g. 'xy'",
+    "bool": "true or false",
+}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter of a predicate.
+
+    Args:
+        name: parameter name.
+        kind: one of :data:`PARAM_KINDS`.
+        doc: meaning, with units.
+        default: value used when the parameter is not bound; ``None`` means required (or,
+            for ``length`` kinds documented so, a platform-derived default).
+    """
+
+    name: str
+    kind: str
+    doc: str
+    default: Any = None
+    required: bool = False
+
+
+@dataclass(frozen=True)
+class PredicateDef:
+    """A registered predicate.
+
+    Attributes:
+        name: registry name (also the first part of its signal-channel names).
+        doc: what the margin measures.
+        params: parameters in order; entity-valued ones name the channel.
+        reads: the parts of z_t it reads (``ee_position``, ``ee_velocity``, ``gripper_width``,
+            ``held``, ``poses``).
+        fn: ``fn(ops, state, scene, **params) -> margin`` of shape ``state.shape``.
+    """
+
+    name: str
+    doc: str
+    params: tuple[ParamSpec, ...]
+    reads: tuple[str, ...]
+    fn: Callable[..., Any]
+
+    def param(self, name: str) -> ParamSpec:
+        for p in self.params:
+            if p.name == name:
+                return p
+        raise RegistryError(
+            f"predicate {self.name!r} has no parameter {name!r}; parameters: "
+            f"{one_of(p.name for p in self.params)}"
+        )
+
+    def describe(self) -> str:
+        """One paragraph for a prompt or docs."""
+        args = ", ".join(
+            f"{p.name}: {p.kind}" + ("" if p.required else f" = {p.default!r}") for p in self.params
+        )
+        lines = [f"{self.name}({args}) -- {self.doc} Reads: {', '.join(self.reads)}."]
+        lines += [f"    {p.name}: {p.doc}" for p in self.params]
+        return "\n".join(lines)
+
+
+REGISTRY: dict[str, PredicateDef] = {}
+
+
+def get_predicate(name: str) -> PredicateDef:
+    """The registered predicate ``name``.
+
+    Raises:
+        RegistryError: unknown name; the message lists the registered ones.
+    """
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise RegistryError(
+            f"no predicate named {name!r}; registered predicates: {one_of(REGISTRY)}"
+        ) from None
+
+
+def _register(name: str, doc: str, params: tuple[ParamSpec, ...], reads: tuple[str, ...]):
+    def wrap(fn: Callable[..., Any]) -> Callable[..., Any]:
+        REGISTRY[name] = PredicateDef(name, doc, params, reads, fn)
+        return fn
+
+    return wrap
+
+
+# --------------------------------------------------------------------------------------------
+# Instances
+
+
+def _check_value(pred: str, spec: ParamSpec, value: Any) -> Any:
+    where = f"predicate {pred!r} parameter {spec.name!r}"
+    if spec.kind in ("entity", "subject"):
+        if not isinstance(value, str) or not value:
+            raise PredicateError(f"{where} must be {PARAM_KINDS[spec.kind]}, got {value!r}")
+        if spec.kind == "entity" and value == END_EFFECTOR:
+            raise PredicateError(f"{where} must be an entity, not the end effector")
+        return value
+    if spec.kind == "entities":
+        if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value:
+            raise PredicateError(f"{where} must be a non-empty list of entity names, got {value!r}")
+        if not all(isinstance(v, str) and v for v in value):
+            raise PredicateError(f"{where} must hold entity names, got {value!r}")
+        return tuple(value)
+    if spec.kind in ("vector3", "point"):
+        if isinstance(value, str) or not isinstance(value, (list, tuple)) or len(value) != 3:
+            raise PredicateError(f"{where} must be {PARAM_KINDS[spec.kind]}, got {value!r}")
+        return tuple(_real(v, where) for v in value)
+    if spec.kind in ("length", "speed"):
+        out = _real(value, where)
+        if out < 0:
+            raise PredicateError(f"{where} must be >= 0 ({PARAM_KINDS[spec.kind]}), got {out}")
+        return out
+    if spec.kind == "axes":
+        if not isinstance(value, str) or not value or set(value) - set("xyz") or len(set(value)) != len(value):
+            raise PredicateError(f"{where} must be {PARAM_KINDS['axes']}, got {value!r}")
+        return "".join(a for a in "xyz" if a in value)
+    if spec.kind == "bool":
+        if not isinstance(value, bool):
+            raise PredicateError(f"{where} must be true or false, got {value!r}")
+        return value
+    raise PredicateError(f"{where} has unknown kind {spec.kind!r}")  # pragma: no cover
+
+
+def _real(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise PredicateError(f"{where} must be a finite number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class PredicateInstance:
+    """A predicate with every parameter bound: one signal channel of a compiled plan.
+
+    Build with :func:`instance`. ``params`` holds every parameter (defaults filled in) in the
+    predicate's declaration order, so equal instances compare and hash equal.
+    """
+
+    predicate: str
+    params: tuple[tuple[str, Any], ...]
+
+    @property
+    def definition(self) -> PredicateDef:
+        return get_predicate(self.predicate)
+
+    @property
+    def kwargs(self) -> dict[str, Any]:
+        return dict(self.params)
+
+    def entities(self) -> tuple[str, ...]:
+        """Entity names the instance reads (the end effector excluded)."""
+        out: list[str] = []
+        for spec, (_, value) in zip(self.definition.params, self.params):
+            if spec.kind in ("entity", "subject") and value != END_EFFECTOR:
+                out.append(value)
+            elif spec.kind == "entities":
+                out.extend(value)
+        return tuple(out)
+
+    def stem(self) -> str:
+        """Readable channel name: predicate name and the entity-valued parameters, dotted."""
+        parts = [self.predicate]
+        for spec, (_, value) in zip(self.definition.params, self.params):
+            if spec.kind in ("entity", "subject"):
+                parts.append(value)
+        return ".".join(parts)
+
+    def evaluate(self, state: RobotState, scene: Scene) -> Any:
+        """The margin, positive when the predicate holds.
+
+        Args:
+            state: robot state; arrays numpy or torch, leading shape ``S`` (``()`` or
+                ``(B, T)``).
+            scene: the scene with live poses (entities are looked up by name every call).
+
+        Returns:
+            Margins of shape ``S`` (numpy array or torch tensor, as the state).
+
+        Raises:
+            UnknownEntityError: a bound entity is not in the scene.
+        """
+        for name in self.entities():
+            scene.get(name)
+        ops = namespace(state.ee_position)
+        margin = self.definition.fn(ops, state, scene, **self.kwargs)
+        return margin + ops.zeros_like(state.gripper_width)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "predicate": self.predicate,
+            "params": {k: list(v) if isinstance(v, tuple) else v for k, v in self.params},
+        }
+
+    def __str__(self) -> str:
+        args = ", ".join(
+            f"{k}={list(v) if isinstance(v, tuple) else v!r}" for k, v in self.params
+        )
+        return f"{self.predicate}({args})"
+
+
+def instance(predicate: str, **params: Any) -> PredicateInstance:
+    """Bind ``params`` to ``predicate`` (defaults fill the rest).
+
+    Raises:
+        RegistryError: unknown predicate.
+        PredicateError: unknown, missing or malformed parameter.
+    """
+    pdef = get_predicate(predicate)
+    names = [p.name for p in pdef.params]
+    unknown = [k for k in params if k not in names]
+    if unknown:
+        raise PredicateError(
+            f"predicate {predicate!r} has no parameter(s) {one_of(unknown)}; parameters: "
+            f"{one_of(names)}"
+        )
+    bound: list[tuple[str, Any]] = []
+    for spec in pdef.params:
+        if spec.name in params and params[spec.name] is not None:
+            bound.append((spec.name, _check_value(predicate, spec, params[spec.name])))
+        elif spec.required:
+            raise PredicateError(
+                f"predicate {predicate!r} needs parameter {spec.name!r} ({spec.doc})"
+            )
+        else:
+            bound.append((spec.name, spec.default))
+    return PredicateInstance(predicate, tuple(bound))
+
+
+# --------------------------------------------------------------------------------------------
+# Geometry helpers (shapes: positions (..., 3) or (3,), results (...))
+
+
+def _position(ops: Ops, subject: str, state: RobotState, scene: Scene) -> Any:
+    """Centre of ``subject``: the end effector, the held object (at the end effector) or the
+    entity's live pose."""
+    if subject == END_EFFECTOR or subject == state.held:
+        return state.ee_position
+    return ops.const(scene.get(subject).position, state.ee_position)
+
+
+def _half_height(subject: str, scene: Scene) -> float:
+    return 0.0 if subject == END_EFFECTOR else 0.5 * scene.get(subject).geometry.height
+
+
+def _footprint(subject: str, scene: Scene) -> float:
+    if subject == END_EFFECTOR:
+        return scene.platform.ee_radius
+    return scene.get(subject).geometry.radius
+
+
+def _dist_xy(ops: Ops, a: Any, b: Any) -> Any:
+    d = a - b
+    return ops.norm(d[..., :2])
+
+
+def _bodies(state: RobotState) -> tuple[str, ...]:
+    """What moves with the gripper: the end effector, and the held object if any."""
+    return (END_EFFECTOR,) if state.held is None else (END_EFFECTOR, state.held)
+
+
+_SUBJECT = ParamSpec("subject", "subject", "what must be at the target: 'end_effector' or an "
+                     "entity (a held entity moves with the gripper)", END_EFFECTOR)
+
+
+# --------------------------------------------------------------------------------------------
+# The predicates
+
+
+@_register(
+    "goal_position",
+    "Flexible point target: tolerance - |p_subject - target| over the chosen axes (m).",
+    (
+        ParamSpec("target", "point", "target position [x, y, z], m", required=True),
+        ParamSpec("tolerance", "length", "allowed distance from the target, m", 0.01),
+        _SUBJECT,
+        ParamSpec("axes", "axes", "axes that count, e.g. 'xy' to ignore height", "xyz"),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _goal_position(ops, state, scene, *, target, tolerance, subject, axes):
+    p = _position(ops, subject, state, scene)
+    d = p - ops.const(target, state.ee_position)
+    idx = ["xyz".index(a) for a in axes]
+    sel = d[..., idx] if len(idx) < 3 else d
+    return ops.const(tolerance, state.ee_position) - ops.norm(sel)
+
+
+@_register(
+    "at_offset",
+    "Subject at a reference entity's live position plus a metric offset: tolerance - "
+    "|p_subject - (p_reference + offset)| (m), in the table plane when planar.",
+    (
+        _SUBJECT,
+        ParamSpec("reference", "entity", "entity whose live pose anchors the target",
+                  required=True),
+        ParamSpec("offset", "vector3", "offset from the reference centre [dx, dy, dz], m; "
+                  "-x is left of the robot, +y is farther away", (0.0, 0.0, 0.0)),
+        ParamSpec("tolerance", "length", "allowed distance from the target, m", 0.02),
+        ParamSpec("planar", "bool", "measure in the table plane only (xy)", True),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _at_offset(ops, state, scene, *, subject, reference, offset, tolerance, planar):
+    like = state.ee_position
+    target = ops.const(scene.get(reference).position, like) + ops.const(offset, like)
+    d = _position(ops, subject, state, scene) - target
+    dist = ops.norm(d[..., :2]) if planar else ops.norm(d)
+    return ops.const(tolerance, like) - dist
+
+
+@_register(
+    "in_region",
+    "Subject's centre inside a region's footprint: inner_radius(region) - margin - "
+    "|p_subject - c_region|_xy (m).",
+    (
+        _SUBJECT,
+        ParamSpec("region", "entity", "the region (usually a goal_region entity)", required=True),
+        ParamSpec("margin", "length", "how far inside the edge the centre must be, m", 0.0),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _in_region(ops, state, scene, *, subject, region, margin):
+    like = state.ee_position
+    reg = scene.get(region)
+    c = ops.const(reg.position, like)
+    return ops.const(reg.geometry.inner_radius - margin, like) - _dist_xy(
+        ops, _position(ops, subject, state, scene), c
+    )
+
+
+@_register(
+    "avoid",
+    "Keep the end effector and the held object out of an obstacle's circle: min over those "
+    "bodies of |p_body - c|_xy - r_obstacle - r_body - margin (m).",
+    (
+        ParamSpec("obstacle", "entity", "the entity to keep away from", required=True),
+        ParamSpec("margin", "length", "extra clearance beyond touching, m", 0.05),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _avoid(ops, state, scene, *, obstacle, margin):
+    like = state.ee_position
+    obs = scene.get(obstacle)
+    c = ops.const(obs.position, like)
+    out = None
+    for body in _bodies(state):
+        sd = _dist_xy(ops, _position(ops, body, state, scene), c) - ops.const(
+            obs.geometry.radius + _footprint(body, scene) + margin, like
+        )
+        out = sd if out is None else ops.minimum(out, sd)
+    return out
+
+
+@_register(
+    "holding",
+    "The object is in the gripper: +tolerance when held; otherwise -(tolerance + |p_ee - "
+    "p_object|), which pulls the end effector toward the object (m).",
+    (
+        ParamSpec("object", "entity", "the object to hold", required=True),
+        ParamSpec("tolerance", "length", "margin reported while held, m", 0.01),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _holding(ops, state, scene, *, object, tolerance):  # noqa: A002 - the parameter's name
+    like = state.ee_position
+    if state.held == object:
+        return ops.const(tolerance, like) + ops.zeros_like(state.gripper_width)
+    d = ops.norm(like - ops.const(scene.get(object).position, like))
+    return -(d + ops.const(tolerance, like))
+
+
+@_register(
+    "released",
+    "The object is not in the gripper: the negation of holding(object, tolerance) (m).",
+    (
+        ParamSpec("object", "entity", "the object to let go of", required=True),
+        ParamSpec("tolerance", "length", "margin magnitude while held, m", 0.01),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _released(ops, state, scene, *, object, tolerance):  # noqa: A002
+    return -_holding(ops, state, scene, object=object, tolerance=tolerance)
+
+
+@_register(
+    "above",
+    "Subject above a reference: min(inner_radius(ref) - |p_s - c_ref|_xy, "
+    "bottom(s) - top(ref) - clearance) (m).",
+    (
+        _SUBJECT,
+        ParamSpec("reference", "entity", "the entity below", required=True),
+        ParamSpec("clearance", "length", "gap between the subject's bottom and the reference "
+                  "top, m", 0.0),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _above(ops, state, scene, *, subject, reference, clearance):
+    like = state.ee_position
+    ref = scene.get(reference)
+    p = _position(ops, subject, state, scene)
+    c = ops.const(ref.position, like)
+    lateral = ops.const(ref.geometry.inner_radius, like) - _dist_xy(ops, p, c)
+    vertical = (p[..., 2] - ops.const(_half_height(subject, scene), like)) - (
+        c[..., 2] + ops.const(0.5 * ref.geometry.height + clearance, like)
+    )
+    return ops.minimum(lateral, vertical)
+
+
+@_register(
+    "on_top_of",
+    "Subject resting on a reference (stacking): min(xy_tolerance - |p_s - c_ref|_xy, "
+    "z_tolerance - |bottom(s) - top(ref)|) (m).",
+    (
+        _SUBJECT,
+        ParamSpec("reference", "entity", "the entity underneath", required=True),
+        ParamSpec("xy_tolerance", "length", "allowed lateral misalignment, m", 0.015),
+        ParamSpec("z_tolerance", "length", "allowed gap or overlap in height, m", 0.01),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _on_top_of(ops, state, scene, *, subject, reference, xy_tolerance, z_tolerance):
+    like = state.ee_position
+    ref = scene.get(reference)
+    p = _position(ops, subject, state, scene)
+    c = ops.const(ref.position, like)
+    lateral = ops.const(xy_tolerance, like) - _dist_xy(ops, p, c)
+    gap = (p[..., 2] - ops.const(_half_height(subject, scene), like)) - (
+        c[..., 2] + ops.const(0.5 * ref.geometry.height, like)
+    )
+    return ops.minimum(lateral, ops.const(z_tolerance, like) - ops.abs(gap))
+
+
+@_register(
+    "safe_end_effector",
+    "Clearance over nearby supports and stacks: for each listed entity, the gripper (and the "
+    "held object) is either beside its footprint or above its top by the clearance; the margin "
+    "is min over entities and bodies of max(|p - c|_xy - r_e - r_body, bottom(body) - top(e) - "
+    "clearance) (m).",
+    (
+        ParamSpec("entities", "entities", "entities to keep clear of", required=True),
+        ParamSpec("clearance", "length", "height to keep above their tops, m", 0.05),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _safe_end_effector(ops, state, scene, *, entities, clearance):
+    like = state.ee_position
+    out = None
+    for name in entities:
+        if name == state.held:
+            continue
+        ent = scene.get(name)
+        c = ops.const(ent.position, like)
+        for body in _bodies(state):
+            p = _position(ops, body, state, scene)
+            beside = _dist_xy(ops, p, c) - ops.const(
+                ent.geometry.radius + _footprint(body, scene), like
+            )
+            over = p[..., 2] - ops.const(_half_height(body, scene) + ent.top + clearance, like)
+            m = ops.maximum(beside, over)
+            out = m if out is None else ops.minimum(out, m)
+    if out is None:  # only the held object was listed: nothing to keep clear of
+        return ops.const(clearance, like) + ops.zeros_like(state.gripper_width)
+    return out
+
+
+@_register(
+    "gripper_open",
+    "Gripper opened at least min_width: width - min_width (m).",
+    (ParamSpec("min_width", "length", "smallest opening that counts as open, m", 0.07),),
+    ("gripper_width",),
+)
+def _gripper_open(ops, state, scene, *, min_width):
+    return state.gripper_width - ops.const(min_width, state.gripper_width)
+
+
+@_register(
+    "speed_below",
+    "End-effector speed under a limit: limit - |v_ee| (m/s).",
+    (ParamSpec("limit", "speed", "largest allowed speed, m/s", required=True),),
+    ("ee_velocity",),
+)
+def _speed_below(ops, state, scene, *, limit):
+    return ops.const(limit, state.ee_velocity) - ops.norm(state.ee_velocity)
+
+
+@_register(
+    "hold_still",
+    "End effector (nearly) at rest: tolerance - |v_ee| (m/s).",
+    (ParamSpec("tolerance", "speed", "speed that still counts as still, m/s", 0.01),),
+    ("ee_velocity",),
+)
+def _hold_still(ops, state, scene, *, tolerance):
+    return ops.const(tolerance, state.ee_velocity) - ops.norm(state.ee_velocity)
+
+
+def evaluate_channels(
+    channels: Mapping[str, PredicateInstance], state: RobotState, scene: Scene
+) -> dict[str, Any]:
+    """Evaluate every channel: ``{name: margin}`` with margins of shape ``state.shape``.
+
+    Raises:
+        UnknownEntityError: a channel refers to an entity missing from ``scene``.
+    """
+    out: dict[str, Any] = {}
+    for name, inst in channels.items():
+        try:
+            out[name] = inst.evaluate(state, scene)
+        except UnknownEntityError as exc:
+            raise UnknownEntityError(f"channel {name!r}: {exc}") from None
+    return out
+
+
+def describe_predicates() -> str:
+    """Every registered predicate, flattened for a prompt."""
+    return "\n".join(REGISTRY[name].describe() for name in sorted(REGISTRY))

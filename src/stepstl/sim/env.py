@@ -1,0 +1,411 @@
+"""The Gymnasium environment over the MuJoCo tabletop.
+
+Action, shape (5,), float:
+
+- ``control="position"``: ``[x, y, z, yaw, gripper_width]`` - a tcp target (m, rad) that the
+  reference pose moves toward within the speed limits;
+- ``control="velocity"``: ``[vx, vy, vz, yaw_rate, gripper_width]`` (m/s, rad/s), clipped to
+  the speed limits and integrated over the control period.
+
+The target is clipped to the workspace box; ``gripper_width`` (m, 0 = closed, 0.084 = open) is
+the commanded jaw opening, reached with a force-limited servo (an object in the way stops it).
+
+Observation (a dict; ``N`` objects in scenario order):
+
+- ``ee_pos`` (3,), ``ee_yaw`` (1,), ``ee_vel`` (3,) m/s, ``ee_yaw_rate`` (1,), ``gripper_width`` (1,)
+- ``object_pos`` (N, 3), ``object_yaw`` (N,), ``object_quat`` (N, 4) (w, x, y, z)
+- ``contact_robot`` (N,) int8 - the object touches any robot geom;
+  ``grasped`` (N,) int8 - the object touches both finger pads
+- ``joint_pos`` (6,), ``time`` (1,) seconds since reset
+- per camera ``c`` in ``config.cameras``: ``rgb_c`` (H, W, 3) uint8, and if enabled
+  ``depth_c`` (H, W) float32 metres and ``seg_c`` (H, W) int32 object index (-1 background,
+  -2 robot)
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stepstl.errors import SimError, one_of, require_package
+from stepstl.sim import objects as obj
+from stepstl.sim._mujoco import mujoco
+from stepstl.sim.builder import build_model, index_model
+from stepstl.sim.control import CartesianController, ControllerConfig, tcp_yaw
+from stepstl.sim.render import CameraRenderer
+from stepstl.sim.scenario import ScenarioConfig, load_scenario
+
+gym = require_package("gymnasium", extra="sim", purpose="the tabletop Gymnasium environment")
+log = logging.getLogger(__name__)
+
+GRIPPER_OPEN = 0.084  #: widest jaw opening (m)
+_CONTROL_MODES = ("position", "velocity")
+_CAMERAS = ("front", "top", "wrist")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Settings of :class:`TabletopEnv`.
+
+    Attributes:
+        scenario: a built-in scenario name or a YAML path.
+        control: ``"position"`` or ``"velocity"`` (see the module docstring).
+        dt: control period (s); a whole number of 2 ms physics steps.
+        controller: Cartesian controller settings (speed limits, IK).
+        home_pos: tcp position at reset (m).
+        home_yaw: tcp yaw at reset (rad).
+        settle_time: physics time simulated at reset so objects come to rest (s).
+        max_episode_steps: steps before ``truncated`` is set.
+        cameras: cameras rendered into every observation (``front``, ``top``, ``wrist``).
+        image_size: ``(width, height)`` of rendered images.
+        depth: also render depth for those cameras.
+        segmentation: also render segmentation for those cameras.
+    """
+
+    scenario: str = "tabletop"
+    control: str = "position"
+    dt: float = 0.02
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    home_pos: tuple[float, float, float] = (0.0, 0.25, 0.20)
+    home_yaw: float = 0.0
+    settle_time: float = 0.2
+    max_episode_steps: int = 1500
+    cameras: tuple[str, ...] = ()
+    image_size: tuple[int, int] = (128, 128)
+    depth: bool = False
+    segmentation: bool = False
+
+    def __post_init__(self) -> None:
+        if self.control not in _CONTROL_MODES:
+            raise SimError(f"EnvConfig.control must be one of {one_of(_CONTROL_MODES)}, "
+                           f"got {self.control!r}")
+        n = self.dt / 0.002
+        if self.dt <= 0 or abs(n - round(n)) > 1e-9:
+            raise SimError(f"EnvConfig.dt must be a positive multiple of the 0.002 s physics step, "
+                           f"got {self.dt}")
+        bad = [c for c in self.cameras if c not in _CAMERAS]
+        if bad:
+            raise SimError(f"unknown camera(s) {bad}; expected some of {one_of(_CAMERAS)}")
+        if len(self.image_size) != 2 or min(self.image_size) < 8:
+            raise SimError(f"EnvConfig.image_size must be (width, height) >= 8, got {self.image_size}")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EnvConfig:
+        """Build from a mapping (e.g. parsed YAML), rejecting unknown keys."""
+        allowed = {f.name for f in fields(cls)}
+        extra = set(data) - allowed
+        if extra:
+            raise SimError(f"unknown EnvConfig key(s) {sorted(extra)}; allowed: {one_of(allowed)}")
+        data = dict(data)
+        if "controller" in data and isinstance(data["controller"], dict):
+            c_allowed = {f.name for f in fields(ControllerConfig)}
+            c_extra = set(data["controller"]) - c_allowed
+            if c_extra:
+                raise SimError(f"unknown controller key(s) {sorted(c_extra)}; allowed: "
+                               f"{one_of(c_allowed)}")
+            data["controller"] = ControllerConfig(**data["controller"])
+        for key in ("home_pos", "cameras", "image_size"):
+            if key in data:
+                data[key] = tuple(data[key])
+        return cls(**data)
+
+
+class TabletopEnv(gym.Env):
+    """A UR3e-like arm with a parallel-jaw gripper over a table of objects.
+
+    Args:
+        config: environment settings.
+        scenario: an already-loaded scenario; overrides ``config.scenario``.
+        render_mode: ``"rgb_array"`` to let :meth:`render` return the front camera.
+
+    Deterministic: the same ``reset(seed=s)`` followed by the same actions gives the same
+    observations.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, config: EnvConfig | None = None, *, scenario: ScenarioConfig | None = None,
+                 render_mode: str | None = None) -> None:
+        self.config = config or EnvConfig()
+        if render_mode not in (None, "rgb_array"):
+            raise SimError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.scenario = scenario if scenario is not None else load_scenario(self.config.scenario)
+        self.model = build_model(self.scenario, self.scenario.seed)
+        self.data = mujoco.MjData(self.model)
+        self.index = index_model(self.model, self.scenario)
+        self.controller = CartesianController(self.model, self.index, self.config.controller)
+        self.n_substeps = int(round(self.config.dt / self.model.opt.timestep))
+        self._renderer: CameraRenderer | None = None
+        self._video_renderer: CameraRenderer | None = None
+        self._lo = np.array(self.scenario.workspace_lo, float)
+        self._hi = np.array(self.scenario.workspace_hi, float)
+        self._gripper_cmd = GRIPPER_OPEN
+        self._t0 = 0.0
+        self._steps = 0
+        self.layout_seed = self.scenario.seed
+        n = len(self.index.object_names)
+        self._finger_geoms = (
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "finger_left_pad"),
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "finger_right_pad"),
+        )
+        self._geom_object = np.array(self.index.geom_object + (-1,), dtype=np.int64)
+        self._is_robot = np.zeros(self.model.ngeom + 1, dtype=bool)
+        self._is_robot[list(self.index.arm_geoms)] = True
+        inf = np.inf
+        box = gym.spaces.Box
+        if self.config.control == "position":
+            self.action_space = box(
+                low=np.array([*self._lo, -math.pi, 0.0], np.float32),
+                high=np.array([*self._hi, math.pi, GRIPPER_OPEN], np.float32), dtype=np.float32)
+        else:
+            cc = self.config.controller
+            v = np.array([cc.max_speed] * 3 + [cc.max_yaw_rate], np.float32)
+            self.action_space = box(low=np.array([*-v, 0.0], np.float32),
+                                    high=np.array([*v, GRIPPER_OPEN], np.float32), dtype=np.float32)
+        spaces: dict[str, Any] = {
+            "ee_pos": box(-inf, inf, (3,), np.float64),
+            "ee_yaw": box(-math.pi, math.pi, (1,), np.float64),
+            "ee_vel": box(-inf, inf, (3,), np.float64),
+            "ee_yaw_rate": box(-inf, inf, (1,), np.float64),
+            "gripper_width": box(0.0, 0.1, (1,), np.float64),
+            "object_pos": box(-inf, inf, (n, 3), np.float64),
+            "object_yaw": box(-math.pi, math.pi, (n,), np.float64),
+            "object_quat": box(-1.0, 1.0, (n, 4), np.float64),
+            "contact_robot": box(0, 1, (n,), np.int8),
+            "grasped": box(0, 1, (n,), np.int8),
+            "joint_pos": box(-inf, inf, (6,), np.float64),
+            "time": box(0.0, inf, (1,), np.float64),
+        }
+        w, h = self.config.image_size
+        for c in self.config.cameras:
+            spaces[f"rgb_{c}"] = box(0, 255, (h, w, 3), np.uint8)
+            if self.config.depth:
+                spaces[f"depth_{c}"] = box(0.0, inf, (h, w), np.float32)
+            if self.config.segmentation:
+                spaces[f"seg_{c}"] = box(-2, n, (h, w), np.int32)
+        self.observation_space = gym.spaces.Dict(spaces)
+
+    # ----------------------------------------------------------------------------- lifecycle
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Draw a layout and put the arm at home.
+
+        Args:
+            seed: layout seed; the same seed gives the same scene. ``None`` draws one from the
+                environment's generator (seeded by the previous ``reset(seed=...)``).
+            options: ``{"layout_seed": int}`` to choose the layout separately from ``seed``.
+
+        Returns:
+            ``(observation, info)``; ``info`` holds ``layout_seed``.
+        """
+        super().reset(seed=seed)
+        options = dict(options or {})
+        layout_seed = options.pop("layout_seed", None)
+        if options:
+            raise SimError(f"unknown reset option(s) {sorted(options)}; allowed: 'layout_seed'")
+        if layout_seed is None:
+            layout_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        self.layout_seed = int(layout_seed)
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        poses = self.scenario.sample(self.layout_seed)
+        for o in self.scenario.objects:
+            pos, yaw = poses[o.name]
+            quat = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+            if o.fixed:
+                b = self.index.object_bodies[o.name]
+                m.body_pos[b] = pos
+                m.body_quat[b] = quat
+            else:
+                a = self.index.object_qpos[o.name]
+                d.qpos[a:a + 3] = pos
+                d.qpos[a + 3:a + 7] = quat
+        q = self.controller.reset(np.array(self.config.home_pos), self.config.home_yaw)
+        d.qpos[list(self.index.arm_qpos)] = q
+        d.qpos[list(self.index.finger_qpos)] = GRIPPER_OPEN / 2
+        d.ctrl[:6] = q
+        self._gripper_cmd = GRIPPER_OPEN
+        d.ctrl[self.index.gripper_actuator] = GRIPPER_OPEN / 2
+        mujoco.mj_forward(m, d)
+        for _ in range(int(round(self.config.settle_time / m.opt.timestep))):
+            mujoco.mj_step(m, d)
+        self._t0 = float(d.time)
+        self._steps = 0
+        return self._observation(), {"layout_seed": self.layout_seed}
+
+    def step(self, action):
+        """Apply one control period of ``action`` (see the module docstring).
+
+        Returns:
+            ``(observation, reward, terminated, truncated, info)``; the reward is 0 (tasks are
+            judged by STL monitors and ground-truth checks elsewhere), ``terminated`` is False,
+            ``truncated`` is True after ``max_episode_steps``.
+
+        Raises:
+            SimError: the action has the wrong shape or is not finite, or the physics diverged.
+        """
+        a = np.asarray(action, dtype=float)
+        if a.shape != (5,) or not np.all(np.isfinite(a)):
+            raise SimError(f"action must be 5 finite numbers [x|vx, y|vy, z|vz, yaw|yaw_rate, "
+                           f"gripper_width], got shape {a.shape}: {a!r}")
+        cfg = self.config
+        ctrl = self.controller
+        if cfg.control == "position":
+            target, yaw = a[:3], float(a[3])
+        else:
+            cc = cfg.controller
+            v = a[:3]
+            speed = float(np.linalg.norm(v))
+            if speed > cc.max_speed:
+                v = v * (cc.max_speed / speed)
+            target = ctrl.ref_pos + v * cfg.dt
+            yaw = ctrl.ref_yaw + float(np.clip(a[3], -cc.max_yaw_rate, cc.max_yaw_rate)) * cfg.dt
+        target = np.clip(target, self._lo, self._hi)
+        q = ctrl.track(target, yaw, cfg.dt)
+        self.set_gripper(float(a[4]))
+        d = self.data
+        d.ctrl[:6] = q
+        for _ in range(self.n_substeps):
+            mujoco.mj_step(self.model, d)
+        if not np.all(np.isfinite(d.qpos)):
+            raise SimError(f"the physics diverged at t={d.time - self._t0:.3f} s (non-finite "
+                           f"state); lower the speed limits or report the scenario")
+        self._steps += 1
+        truncated = self._steps >= cfg.max_episode_steps
+        return self._observation(), 0.0, False, truncated, {"layout_seed": self.layout_seed}
+
+    def set_gripper(self, width: float) -> None:
+        """Command the jaw opening (m), clipped to ``[0, GRIPPER_OPEN]``."""
+        self._gripper_cmd = float(np.clip(width, 0.0, GRIPPER_OPEN))
+        self.data.ctrl[self.index.gripper_actuator] = self._gripper_cmd / 2
+
+    # ------------------------------------------------------------------------------- state
+    @property
+    def time(self) -> float:
+        """Seconds since the end of reset."""
+        return float(self.data.time - self._t0)
+
+    def tcp_pose(self) -> tuple[np.ndarray, float]:
+        """Measured tcp position (3,) and yaw."""
+        s = self.index.tcp_site
+        return self.data.site_xpos[s].copy(), tcp_yaw(self.data.site_xmat[s])
+
+    def gripper_width(self) -> float:
+        """Measured jaw opening (m)."""
+        return float(sum(self.data.qpos[a] for a in self.index.finger_qpos))
+
+    def object_pose(self, name: str) -> tuple[np.ndarray, float]:
+        """Live position (3,) and yaw of an object (its bounding-box centre)."""
+        if name not in self.index.object_bodies:
+            raise SimError(f"no object {name!r} in scenario {self.scenario.name!r}; objects: "
+                           f"{one_of(self.index.object_names)}")
+        b = self.index.object_bodies[name]
+        return self.data.xpos[b].copy(), tcp_yaw(self.data.xmat[b])
+
+    def contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per object: touches the robot, touches both finger pads; two (N,) int8 arrays."""
+        n = len(self.index.object_names)
+        robot = np.zeros(n, np.int8)
+        left = np.zeros(n, bool)
+        right = np.zeros(n, bool)
+        d = self.data
+        if d.ncon:
+            g1 = d.contact.geom1[: d.ncon]
+            g2 = d.contact.geom2[: d.ncon]
+            for a, b in ((g1, g2), (g2, g1)):
+                oa = self._geom_object[a]
+                hit = (oa >= 0) & self._is_robot[b]
+                robot[oa[hit]] = 1
+                left[oa[(oa >= 0) & (b == self._finger_geoms[0])]] = True
+                right[oa[(oa >= 0) & (b == self._finger_geoms[1])]] = True
+        return robot, (left & right).astype(np.int8)
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        d, m, ix = self.data, self.model, self.index
+        s = ix.tcp_site
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, s, vel, 0)
+        bodies = [ix.object_bodies[n] for n in ix.object_names]
+        xmat = d.xmat[bodies].reshape(-1, 3, 3)
+        robot, grasped = self.contacts()
+        obs: dict[str, np.ndarray] = {
+            "ee_pos": d.site_xpos[s].copy(),
+            "ee_yaw": np.array([tcp_yaw(d.site_xmat[s])]),
+            "ee_vel": vel[3:].copy(),
+            "ee_yaw_rate": vel[2:3].copy(),
+            "gripper_width": np.array([self.gripper_width()]),
+            "object_pos": d.xpos[bodies].copy().reshape(-1, 3),
+            "object_yaw": np.arctan2(xmat[:, 1, 0], xmat[:, 0, 0]),
+            "object_quat": d.xquat[bodies].copy().reshape(-1, 4),
+            "contact_robot": robot,
+            "grasped": grasped,
+            "joint_pos": d.qpos[list(ix.arm_qpos)].copy(),
+            "time": np.array([self.time]),
+        }
+        if self.config.cameras:
+            r = self.renderer()
+            for c in self.config.cameras:
+                obs[f"rgb_{c}"] = r.rgb(d, c)
+                if self.config.depth:
+                    obs[f"depth_{c}"] = r.depth(d, c)
+                if self.config.segmentation:
+                    obs[f"seg_{c}"] = r.segmentation(d, c)
+        return obs
+
+    # ---------------------------------------------------------------------------- rendering
+    def renderer(self, size: tuple[int, int] | None = None) -> CameraRenderer:
+        """The offscreen renderer at ``size`` (default ``config.image_size``), created lazily."""
+        w, h = size or self.config.image_size
+        if self._renderer is not None and (self._renderer.width, self._renderer.height) == (w, h):
+            return self._renderer
+        if self._video_renderer is not None and \
+                (self._video_renderer.width, self._video_renderer.height) == (w, h):
+            return self._video_renderer
+        r = CameraRenderer(self.model, w, h, self.index.geom_object, self.index.arm_geoms)
+        if size is None or self._renderer is None:
+            self._renderer = r
+        else:
+            if self._video_renderer is not None:
+                self._video_renderer.close()
+            self._video_renderer = r
+        return r
+
+    def render(self) -> np.ndarray | None:
+        """The front camera image (H, W, 3) when ``render_mode == "rgb_array"``."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self.renderer().rgb(self.data, "front")
+
+    def close(self) -> None:
+        """Release renderers."""
+        for r in (self._renderer, self._video_renderer):
+            if r is not None:
+                r.close()
+        self._renderer = self._video_renderer = None
+
+
+def make_env(scenario: str | Path | ScenarioConfig = "tabletop", **overrides: Any) -> TabletopEnv:
+    """Convenience constructor: ``make_env("stack3", cameras=("front",))``.
+
+    Raises:
+        SimError: an override is not an :class:`EnvConfig` field.
+        ScenarioError: the scenario cannot be loaded.
+    """
+    if isinstance(scenario, ScenarioConfig):
+        cfg = EnvConfig.from_dict(overrides)
+        return TabletopEnv(replace(cfg, scenario=scenario.name), scenario=scenario)
+    cfg = EnvConfig.from_dict({"scenario": str(scenario), **overrides})
+    return TabletopEnv(cfg)
+
+
+def object_geometry(scenario: ScenarioConfig, name: str) -> tuple[str, tuple[float, ...]]:
+    """``(shape, size)`` of a scenario object in ``stepstl.world.Geometry`` terms."""
+    spec = scenario.spec(name)
+    return obj.kind_info(spec.kind).shape, obj.geometry_size(spec.kind, spec.size)
+
+

@@ -1,0 +1,519 @@
+"""The skill catalog: typed parameters, supported constraints, default executor, STL template.
+
+Each skill turns its bound parameters into a *goal* over the predicate library: spatial atoms
+(where something must end up; a ``goal_position`` constraint replaces them), conditions (gripper
+state) and guards (what must hold throughout). The compiler wraps the goal in the subtask's time
+window: ``F[a,b](goal)`` for reaching skills, ``F[a,b](G[0,h](goal))`` when the goal must be held
+for ``h`` seconds, ``G[0,d](goal)`` for maintaining skills (``wait``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from stepstl.errors import RegistryError, one_of
+from stepstl.predicates import END_EFFECTOR, PredicateInstance, instance
+from stepstl.world.scene import ROLES, Role, Scene
+
+#: Parameter types of skills and how their values are written in a task spec.
+PARAM_TYPES = {
+    "entity": "an entity name from the scene",
+    "point": "an absolute position [x, y, z] in metres",
+    "offset": "an offset [dx, dy, dz] in metres (-x left, +x right, +y away, +z up)",
+    "length": "a length: number in m, or a string such as \"8 cm\"",
+    "duration": "a duration: number in s, or a string such as \"5 s\"",
+    "speed": "a speed: number in m/s, or a string such as \"10 cm/s\"",
+}
+
+
+@dataclass(frozen=True)
+class SkillParam:
+    """One typed skill parameter.
+
+    Args:
+        name: parameter name in ``Subtask.params``.
+        type: one of :data:`PARAM_TYPES`.
+        doc: meaning and unit.
+        required: whether it must be given (see also ``SkillDef.one_of``).
+        default: SI value used when not given.
+        roles: for ``entity`` parameters, the roles allowed (empty: any role).
+    """
+
+    name: str
+    type: str
+    doc: str
+    required: bool = True
+    default: Any = None
+    roles: tuple[Role, ...] = ()
+
+
+@dataclass(frozen=True)
+class ConstraintKind:
+    """A kind of constraint a subtask (or the whole task) may carry.
+
+    Args:
+        name: the ``kind`` value in a task spec.
+        fields: ``(field, type, required, doc)`` for its value fields.
+        doc: what it means and how it compiles.
+        timing: True for constraints that set the goal's time window.
+    """
+
+    name: str
+    fields: tuple[tuple[str, str, bool, str], ...]
+    doc: str
+    timing: bool = False
+
+
+CONSTRAINT_KINDS: dict[str, ConstraintKind] = {
+    k.name: k
+    for k in (
+        ConstraintKind(
+            "avoid",
+            (("margin", "length", False, "clearance beyond touching, default 0.05 m"),),
+            "keep the end effector and the held object out of the footprint circles of the "
+            "entities in applies_to (entity names or roles, e.g. [\"obstacle\"]) for the whole "
+            "subtask: G[0,T](avoid.<entity> >= 0)",
+        ),
+        ConstraintKind(
+            "time_window",
+            (("start", "duration", True, "earliest completion, s"),
+             ("end", "duration", True, "latest completion, s")),
+            "the goal is reached between start and end seconds (\"within 5 to 8 s\"): "
+            "F[start,end](goal); measured from task start unless anchor is \"subtask\"",
+            timing=True,
+        ),
+        ConstraintKind(
+            "deadline",
+            (("by", "duration", True, "latest completion, s"),),
+            "the goal is reached no later than `by` seconds: F[0,by](goal); task-anchored "
+            "unless anchor is \"subtask\"",
+            timing=True,
+        ),
+        ConstraintKind(
+            "not_before",
+            (("after", "duration", True, "earliest completion, s"),),
+            "the goal is not reached before `after` seconds (\"no sooner than 4 s\"): "
+            "G[0,after)(!goal) & F[after,..](goal); task-anchored unless anchor is \"subtask\"",
+            timing=True,
+        ),
+        ConstraintKind(
+            "hold_for",
+            (("duration", "duration", True, "how long the goal must keep holding, s"),),
+            "once reached, the goal keeps holding for `duration` seconds: F[a,b](G[0,d](goal))",
+        ),
+        ConstraintKind(
+            "safe_height",
+            (("clearance", "length", False, "height above tops to keep, default 0.05 m"),),
+            "the gripper (and held object) stays beside or at least `clearance` above the "
+            "supports and objects it passes (applies_to narrows them; the subtask's own "
+            "objects are exempt): G[0,T](safe_end_effector >= 0)",
+        ),
+        ConstraintKind(
+            "speed_limit",
+            (("max_speed", "speed", True, "largest end-effector speed, m/s"),),
+            "the end effector never moves faster than max_speed: G[0,T](speed_below >= 0)",
+        ),
+        ConstraintKind(
+            "goal_position",
+            (("point", "point", True, "target position [x, y, z], m"),
+             ("tolerance", "length", False, "allowed distance, default 0.01 m")),
+            "replaces the skill's spatial goal with a free point target for the skill's "
+            "subject (the end effector, or the object being placed or pushed)",
+        ),
+    )
+}
+
+ALL_CONSTRAINTS = tuple(CONSTRAINT_KINDS)
+
+
+@dataclass(frozen=True)
+class Atom:
+    """One predicate instance of a skill goal, with the words it stands for."""
+
+    instance: PredicateInstance
+    words: str
+
+
+@dataclass(frozen=True)
+class SkillGoal:
+    """What a skill must achieve, over predicate instances.
+
+    Attributes:
+        subject: what the spatial goal moves (``"end_effector"`` or an entity name).
+        spatial: where the subject must end up; a ``goal_position`` constraint replaces these.
+        conditions: gripper conditions that must hold together with the spatial atoms.
+        guards: what must hold throughout the subtask (``G``).
+    """
+
+    subject: str
+    spatial: tuple[Atom, ...] = ()
+    conditions: tuple[Atom, ...] = ()
+    guards: tuple[Atom, ...] = ()
+
+
+@dataclass(frozen=True)
+class Target:
+    """Where a skill sends the end effector (metres), and what it moves there.
+
+    Attributes:
+        point: the end-effector goal position (for placed objects: the object centre).
+        planar: only x and y are meaningful (object placements land on whatever is below).
+        moves: the entity relocated by the skill, or None.
+    """
+
+    point: tuple[float, float, float]
+    planar: bool
+    moves: str | None = None
+
+
+GoalFn = Callable[[Mapping[str, Any], Scene], SkillGoal]
+TargetFn = Callable[[Mapping[str, Any], Scene], "Target | None"]
+
+
+@dataclass(frozen=True)
+class SkillDef:
+    """A skill in the catalog.
+
+    Args:
+        name: skill name used in ``Subtask.skill``.
+        doc: what it does.
+        params: typed parameters.
+        constraints: constraint kinds it supports.
+        executor: default executor, ``"mpc"`` or ``"policy"``.
+        duration: default time budget in seconds (the window when no timing is given).
+        template: the STL template, as text for prompts.
+        goal: ``goal(params, scene) -> SkillGoal`` with params in SI units.
+        target: ``target(params, scene) -> Target | None``.
+        hold: default seconds the goal must keep holding once reached.
+        maintain: True when the goal must hold over the whole window (``G``) instead of being
+            reached (``F``).
+        one_of: groups of parameters of which exactly one must be given.
+    """
+
+    name: str
+    doc: str
+    params: tuple[SkillParam, ...]
+    constraints: tuple[str, ...]
+    executor: str
+    duration: float
+    template: str
+    goal: GoalFn = field(repr=False, compare=False)
+    target: TargetFn = field(repr=False, compare=False)
+    hold: float = 0.0
+    maintain: bool = False
+    one_of: tuple[tuple[str, ...], ...] = ()
+
+    def param(self, name: str) -> SkillParam | None:
+        return next((p for p in self.params if p.name == name), None)
+
+    def entity_params(self, params: Mapping[str, Any]) -> tuple[str, ...]:
+        """The entity names bound to this skill's entity parameters."""
+        return tuple(
+            params[p.name] for p in self.params if p.type == "entity" and p.name in params
+        )
+
+    def describe(self) -> str:
+        """Flattened text for a prompt."""
+        lines = [f"skill {self.name}: {self.doc}"]
+        for p in self.params:
+            extra = []
+            if p.roles:
+                extra.append("role " + " or ".join(r.value for r in p.roles))
+            if not p.required:
+                extra.append("optional" if p.default is None else f"default {p.default!r}")
+            tail = f" ({'; '.join(extra)})" if extra else ""
+            lines.append(f"  param {p.name}: {p.type} -- {p.doc}{tail}")
+        for group in self.one_of:
+            lines.append(f"  give exactly one of: {', '.join(group)}")
+        lines.append(f"  constraints: {', '.join(self.constraints)}")
+        lines.append(f"  default executor: {self.executor}; default duration: {self.duration:g} s"
+                     + (f"; holds the goal {self.hold:g} s" if self.hold else ""))
+        lines.append(f"  STL: {self.template}")
+        return "\n".join(lines)
+
+
+class Catalog:
+    """A set of skills, looked up by name."""
+
+    def __init__(self, skills: tuple[SkillDef, ...]) -> None:
+        self._skills = {s.name: s for s in skills}
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._skills)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._skills
+
+    def __iter__(self):
+        return iter(self._skills.values())
+
+    def get(self, name: str) -> SkillDef:
+        """The skill ``name``.
+
+        Raises:
+            RegistryError: unknown skill; the message lists the catalog's skills.
+        """
+        try:
+            return self._skills[name]
+        except (KeyError, TypeError):
+            raise RegistryError(
+                f"no skill named {name!r}; available skills: {one_of(self._skills)}"
+            ) from None
+
+    def describe(self) -> str:
+        """The catalog flattened for a prompt: skills, parameter types, constraint kinds."""
+        parts = [
+            "Parameter values: bare numbers are SI units (m, s, m/s); strings may carry units "
+            "(\"8 cm\", \"5 s\", \"10 cm/s\"). Coordinates: +x right of the robot, +y away "
+            "from it, +z up.",
+            "Parameter types: " + "; ".join(f"{k}: {v}" for k, v in PARAM_TYPES.items()),
+            "",
+        ]
+        parts += [s.describe() for s in self]
+        parts.append("")
+        parts.append(
+            "Constraints: {\"kind\": ..., <fields>, \"applies_to\": [entity names or roles], "
+            "\"anchor\": \"task\" | \"subtask\", \"text\": the instruction words}. Roles: "
+            + ", ".join(ROLES) + "."
+        )
+        for k in CONSTRAINT_KINDS.values():
+            fields = ", ".join(
+                f"{f} ({t}{'' if req else ', optional'})" for f, t, req, _ in k.fields
+            )
+            parts.append(f"constraint {k.name}: {fields} -- {k.doc}")
+        return "\n".join(parts)
+
+
+# --------------------------------------------------------------------------------------------
+# The default skills
+
+
+def _v(vec: tuple[float, ...]) -> str:
+    return "(" + ", ".join(f"{x:g}" for x in vec) + ") m"
+
+
+def _ee_target(params: Mapping[str, Any], scene: Scene) -> Target:
+    if params.get("point") is not None:
+        return Target(tuple(params["point"]), planar=False)
+    ref = scene.get(params["target"]).position
+    off = params.get("offset", (0.0, 0.0, 0.0))
+    return Target(tuple(r + o for r, o in zip(ref, off)), planar=False)
+
+
+def _move_to_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    tol = params["tolerance"]
+    if params.get("point") is not None:
+        atom = Atom(instance("goal_position", target=params["point"], tolerance=tol),
+                    f"end effector at {_v(params['point'])}")
+    else:
+        atom = Atom(
+            instance("at_offset", subject=END_EFFECTOR, reference=params["target"],
+                     offset=params["offset"], tolerance=tol, planar=False),
+            f"end effector at {params['target']} + {_v(params['offset'])}",
+        )
+    return SkillGoal(END_EFFECTOR, spatial=(atom,))
+
+
+def _pick_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    obj = params["object"]
+    return SkillGoal(obj, conditions=(Atom(instance("holding", object=obj), f"holding {obj}"),))
+
+
+def _pick_target(params: Mapping[str, Any], scene: Scene) -> Target:
+    return Target(scene.get(params["object"]).position, planar=False)
+
+
+def _placement(params: Mapping[str, Any], scene: Scene, ref_key: str) -> Atom:
+    obj, ref, off = params["object"], params[ref_key], params["offset"]
+    if scene.get(ref).role is Role.GOAL_REGION and not any(off):
+        return Atom(instance("in_region", subject=obj, region=ref), f"{obj} in {ref}")
+    return Atom(
+        instance("at_offset", subject=obj, reference=ref, offset=off,
+                 tolerance=params["tolerance"], planar=True),
+        f"{obj} at {ref} + {_v(off)}",
+    )
+
+
+def _place_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    obj = params["object"]
+    return SkillGoal(
+        obj,
+        spatial=(_placement(params, scene, "reference"),),
+        conditions=(Atom(instance("released", object=obj), f"{obj} released"),),
+    )
+
+
+def _placed_target(ref_key: str) -> TargetFn:
+    def target(params: Mapping[str, Any], scene: Scene) -> Target:
+        ref = scene.get(params[ref_key]).position
+        off = params["offset"]
+        return Target(tuple(r + o for r, o in zip(ref, off)), planar=True, moves=params["object"])
+
+    return target
+
+
+def _stack_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    obj, base = params["object"], params["base"]
+    return SkillGoal(
+        obj,
+        spatial=(Atom(instance("on_top_of", subject=obj, reference=base), f"{obj} on top of {base}"),),
+        conditions=(Atom(instance("released", object=obj), f"{obj} released"),),
+    )
+
+
+def _stack_target(params: Mapping[str, Any], scene: Scene) -> Target:
+    base = scene.get(params["base"])
+    obj = scene.get(params["object"])
+    point = (base.position[0], base.position[1], base.top + 0.5 * obj.geometry.height)
+    return Target(point, planar=False, moves=obj.name)
+
+
+def _push_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    obj = params["object"]
+    free = Atom(instance("released", object=obj), f"{obj} not grasped")
+    return SkillGoal(obj, spatial=(_placement(params, scene, "reference"),), guards=(free,))
+
+
+def _hover_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    target = scene.get(params["target"])
+    off = (0.0, 0.0, params["height"] + 0.5 * target.geometry.height)
+    return SkillGoal(END_EFFECTOR, spatial=(Atom(
+        instance("at_offset", subject=END_EFFECTOR, reference=target.name, offset=off,
+                 tolerance=params["tolerance"], planar=False),
+        f"end effector {params['height']:g} m above {target.name}",
+    ),))
+
+
+def _hover_target(params: Mapping[str, Any], scene: Scene) -> Target:
+    target = scene.get(params["target"])
+    p = target.position
+    return Target((p[0], p[1], target.top + params["height"]), planar=False)
+
+
+def _wait_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    return SkillGoal(END_EFFECTOR, conditions=(Atom(instance("hold_still"), "end effector still"),))
+
+
+def _home_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
+    home = scene.platform.home
+    return SkillGoal(END_EFFECTOR, spatial=(Atom(
+        instance("goal_position", target=home, tolerance=params["tolerance"]),
+        f"end effector at home {_v(home)}",
+    ),))
+
+
+_OBJ = (Role.MANIPULATED,)
+_ZERO = (0.0, 0.0, 0.0)
+_TOL = SkillParam("tolerance", "length", "allowed distance from the goal, m", False, 0.02)
+_NO_GOAL_OVERRIDE = tuple(k for k in ALL_CONSTRAINTS if k != "goal_position")
+
+DEFAULT_SKILLS: tuple[SkillDef, ...] = (
+    SkillDef(
+        "move_to",
+        "move the end effector to an entity (plus an offset) or to a point",
+        (
+            SkillParam("target", "entity", "entity to move to", False),
+            SkillParam("point", "point", "absolute position to move to, m", False),
+            SkillParam("offset", "offset", "offset from the target entity's centre, m", False,
+                       _ZERO),
+            SkillParam("tolerance", "length", "allowed distance from the goal, m", False, 0.01),
+        ),
+        ALL_CONSTRAINTS, "mpc", 5.0,
+        "F[0,T](at_offset.end_effector.<target> >= 0)  or  F[0,T](goal_position.end_effector >= 0)",
+        _move_to_goal, _ee_target, one_of=(("target", "point"),),
+    ),
+    SkillDef(
+        "pick",
+        "grasp an object and lift it",
+        (SkillParam("object", "entity", "object to grasp", roles=_OBJ),),
+        _NO_GOAL_OVERRIDE, "policy", 6.0,
+        "F[0,T](holding.<object> >= 0)",
+        _pick_goal, _pick_target,
+    ),
+    SkillDef(
+        "place",
+        "put the held object down at a reference entity plus a metric offset (inside a "
+        "goal_region when the offset is zero), and let go",
+        (
+            SkillParam("object", "entity", "the held object", roles=_OBJ),
+            SkillParam("reference", "entity", "entity the placement is relative to"),
+            SkillParam("offset", "offset", "where, relative to the reference centre, m "
+                       "(\"8 cm left of\" is [-0.08, 0, 0])", False, _ZERO),
+            _TOL,
+        ),
+        ALL_CONSTRAINTS, "mpc", 6.0,
+        "F[0,T]((at_offset.<object>.<reference> >= 0) & (released.<object> >= 0)); "
+        "in_region.<object>.<reference> for a goal_region with zero offset",
+        _place_goal, _placed_target("reference"),
+    ),
+    SkillDef(
+        "stack",
+        "put the held object on top of a base object and let go",
+        (
+            SkillParam("object", "entity", "the held object", roles=_OBJ),
+            SkillParam("base", "entity", "object to stack on", roles=(Role.MANIPULATED, Role.SUPPORT)),
+        ),
+        _NO_GOAL_OVERRIDE, "mpc", 6.0,
+        "F[0,T]((on_top_of.<object>.<base> >= 0) & (released.<object> >= 0))",
+        _stack_goal, _stack_target,
+    ),
+    SkillDef(
+        "push",
+        "push an object (without grasping it) to a reference entity plus an offset",
+        (
+            SkillParam("object", "entity", "object to push", roles=_OBJ),
+            SkillParam("reference", "entity", "entity the destination is relative to"),
+            SkillParam("offset", "offset", "destination relative to the reference centre, m",
+                       False, _ZERO),
+            _TOL,
+        ),
+        tuple(k for k in ALL_CONSTRAINTS if k != "safe_height"), "policy", 8.0,
+        "F[0,T](at_offset.<object>.<reference> >= 0) & G[0,T](released.<object> >= 0)",
+        _push_goal, _placed_target("reference"),
+    ),
+    SkillDef(
+        "hover",
+        "hold the end effector a given height above an entity's top",
+        (
+            SkillParam("target", "entity", "entity to hover over"),
+            SkillParam("height", "length", "height above the entity's top, m", False, 0.1),
+            _TOL,
+        ),
+        ALL_CONSTRAINTS, "mpc", 5.0,
+        "F[0,T](G[0,H](at_offset.end_effector.<target> >= 0)), H = 1 s unless hold_for",
+        _hover_goal, _hover_target, hold=1.0,
+    ),
+    SkillDef(
+        "wait",
+        "keep the end effector still for a duration",
+        (SkillParam("duration", "duration", "how long to wait, s"),),
+        ("avoid", "safe_height"), "mpc", 0.0,
+        "G[0,D](hold_still >= 0)",
+        _wait_goal, lambda params, scene: None, maintain=True,
+    ),
+    SkillDef(
+        "go_home",
+        "return the end effector to the platform's home position",
+        (_TOL,),
+        _NO_GOAL_OVERRIDE, "mpc", 5.0,
+        "F[0,T](goal_position.end_effector >= 0) with the home position",
+        _home_goal, lambda params, scene: Target(scene.platform.home, planar=False),
+    ),
+)
+
+DEFAULT_CATALOG = Catalog(DEFAULT_SKILLS)
+
+
+def default_catalog() -> Catalog:
+    """The built-in catalog (move_to, pick, place, stack, push, hover, wait, go_home)."""
+    return DEFAULT_CATALOG
+
+
+__all__ = [
+    "ALL_CONSTRAINTS", "Atom", "CONSTRAINT_KINDS", "Catalog", "ConstraintKind",
+    "DEFAULT_CATALOG", "DEFAULT_SKILLS", "PARAM_TYPES", "SkillDef", "SkillGoal", "SkillParam",
+    "Target", "default_catalog",
+]

@@ -1,0 +1,340 @@
+r"""Smooth, differentiable robustness in torch, batched over traces.
+
+The exact semantics of :mod:`stepstl.stl.robustness` with every max / min replaced by a smooth
+surrogate of sharpness ``beta`` > 0:
+
+* ``method="softmax"`` (the seed's): smax(x) = sum_i x_i exp(beta x_i) / sum_i exp(beta x_i),
+  a softmax-weighted mean, always between the mean and the max;
+* ``method="logsumexp"``: smax(x) = log(sum_i exp(beta x_i)) / beta, an upper bound of the max
+  by at most log(n) / beta;
+
+and smin(x) = -smax(-x) in both. Both converge to the exact robustness as ``beta`` grows.
+
+Finite traces follow the exact convention: windows are cut at the last sample, and a window or
+operand list whose values are all identities gives the identity itself (+inf for G, -inf for
+F) -- no -1e9 sentinels. Infinite operands are exact: a +inf operand makes smax +inf, -inf
+operands are ignored. Gradients are finite wherever the value is.
+
+Windows of w samples are reduced in O(T log w) whole-tensor operations: a window's summary
+(max m, sum of exp(beta (x - m)), sum of x exp(beta (x - m))) merges with the next one's like an
+online softmax, so windows are assembled from power-of-two segments.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from stepstl.errors import FormulaError, TraceError, UnknownSignalError, one_of, require_package
+from stepstl.stl.ast import (
+    Always, And, Eventually, Formula, Implies, Not, Or, Predicate, TrueF, Until,
+)
+
+torch = require_package("torch", extra="torch", purpose="smooth robustness")
+Tensor = torch.Tensor
+
+METHODS = ("softmax", "logsumexp")
+
+
+@dataclass(frozen=True)
+class _Seg:
+    """Summary of a set of values for the smooth max.
+
+    m: max of the finite values (0 where there are none); s0 = sum exp(beta (x - m));
+    s1 = sum x exp(beta (x - m)); empty: no finite value; pinf: some value is +inf.
+    """
+
+    m: Tensor
+    s0: Tensor
+    s1: Tensor
+    empty: Tensor
+    pinf: Tensor
+
+
+def _leaf(x: Tensor, beta: float) -> _Seg:
+    finite = torch.isfinite(x)
+    xs = torch.where(finite, x, torch.zeros((), dtype=x.dtype))
+    m = xs.detach()
+    # exp(beta (x - m)) is 1 in value but carries the gradient beta (m is a constant shift)
+    w = torch.exp(beta * (xs - m)) * finite.to(x.dtype)
+    return _Seg(m, w, xs * w, ~finite, x == math.inf)
+
+
+def _merge(a: _Seg, b: _Seg, beta: float) -> _Seg:
+    m = torch.where(a.empty, b.m, torch.where(b.empty, a.m, torch.maximum(a.m, b.m)))
+    zero = torch.zeros((), dtype=m.dtype)
+    ca = torch.where(a.empty, zero, torch.exp(beta * torch.where(a.empty, zero, a.m - m)))
+    cb = torch.where(b.empty, zero, torch.exp(beta * torch.where(b.empty, zero, b.m - m)))
+    return _Seg(m, ca * a.s0 + cb * b.s0, ca * a.s1 + cb * b.s1, a.empty & b.empty, a.pinf | b.pinf)
+
+
+def _value(seg: _Seg, beta: float, method: str) -> Tensor:
+    s0 = torch.where(seg.empty, torch.ones((), dtype=seg.s0.dtype), seg.s0)
+    if method == "softmax":
+        val = seg.s1 / s0
+    else:
+        val = seg.m + torch.log(s0) / beta
+    inf = torch.full((), math.inf, dtype=val.dtype)
+    return torch.where(seg.pinf, inf, torch.where(seg.empty, -inf, val))
+
+
+def _shift(seg: _Seg, k: int) -> _Seg:
+    """Segment summaries starting k samples later; past the end they are empty."""
+    n = seg.m.shape[-1]
+    k = min(k, n)
+
+    def sh(x: Tensor, fill: bool | float) -> Tensor:
+        pad = torch.full(x.shape[:-1] + (k,), fill, dtype=x.dtype)
+        return torch.cat([x[..., k:], pad], dim=-1)
+
+    return _Seg(sh(seg.m, 0.0), sh(seg.s0, 0.0), sh(seg.s1, 0.0), sh(seg.empty, True),
+                sh(seg.pinf, False))
+
+
+# Internal stand-in for "no value" in the fast path: finite so that differences of maxima
+# stay finite (exp of a non-positive number), never returned to the caller.
+_EMPTY = -1e30
+
+
+def _all_finite(x: Tensor) -> bool:
+    # x * 0 is NaN exactly where x is +-inf or NaN; one fused reduction, no mask tensor
+    return bool(torch.sum(x * 0) == 0)
+
+
+def _window_max(x: Tensor, lo: int, hi: float, beta: float, method: str) -> Tensor:
+    """out[..., t] = smax of x[..., t+lo .. t+hi] cut at the end; -inf for an empty window."""
+    n = x.shape[-1]
+    if lo >= n:
+        return torch.full_like(x, -math.inf)
+    length = int(min(hi, n - 1) - lo + 1)
+    if _all_finite(x):
+        out = _window_max_finite(x, length, beta, method)[..., lo:n]
+    else:
+        out = _window_max_general(x, length, beta, method)[..., lo:n]
+    if lo:
+        out = torch.cat([out, torch.full(x.shape[:-1] + (lo,), -math.inf, dtype=x.dtype)], -1)
+    return out
+
+
+def _window_max_finite(x: Tensor, length: int, beta: float, method: str) -> Tensor:
+    """Forward windows x[s .. s+length-1] cut at the end, for finite x; positions 0..n-1.
+
+    Arrays shrink instead of being shifted: a summary of 2^k samples exists at every position
+    whose segment fits in x padded by length-1 empty samples.
+    """
+    n = x.shape[-1]
+    pad = length - 1
+    if pad:
+        xp = torch.cat([x, torch.full(x.shape[:-1] + (pad,), _EMPTY, dtype=x.dtype)], -1)
+        valid = torch.cat([torch.ones(n, dtype=x.dtype), torch.zeros(pad, dtype=x.dtype)])
+    else:
+        xp, valid = x, None
+    # Work in scaled units u = beta * x: m is max u, s0 = sum exp(u - m), s1 = sum x exp(u - m).
+    up = xp * beta
+    m = up.detach()
+    w = torch.exp(up - m)  # value 1, gradient 1 in u: m is a constant shift
+    if valid is not None:
+        w = w * valid
+    level = (m, w, xp * w)
+    acc = None
+    covered, span = 0, 1
+    remaining = length
+    while True:
+        if remaining & 1:
+            if acc is None:
+                acc = level
+            else:
+                size = min(acc[0].shape[-1], level[0].shape[-1] - covered)
+                acc = _merge_finite(
+                    tuple(a[..., :size] for a in acc),
+                    tuple(b[..., covered : covered + size] for b in level),
+                    beta,
+                )
+            covered += span
+        remaining >>= 1
+        if not remaining:
+            break
+        size = level[0].shape[-1] - span
+        level = _merge_finite(
+            tuple(a[..., :size] for a in level), tuple(b[..., span:] for b in level), beta
+        )
+        span *= 2
+    m, s0, s1 = (a[..., :n] for a in acc)
+    return s1 / s0 if method == "softmax" else (m + torch.log(s0)) / beta
+
+
+def _merge_finite(a: tuple, b: tuple, beta: float) -> tuple:
+    m = torch.maximum(a[0], b[0])
+    ca = torch.exp(a[0] - m)
+    cb = torch.exp(b[0] - m)
+    return m, ca * a[1] + cb * b[1], ca * a[2] + cb * b[2]
+
+
+def _window_max_general(x: Tensor, length: int, beta: float, method: str) -> Tensor:
+    """Forward windows for x with infinite entries: +inf wins, -inf is ignored."""
+    level, span = _leaf(x, beta), 1
+    acc: _Seg | None = None
+    covered = 0
+    while True:
+        if length & 1:
+            acc = level if acc is None else _merge(acc, _shift(level, covered), beta)
+            covered += span
+        length >>= 1
+        if not length:
+            break
+        level = _merge(level, _shift(level, span), beta)
+        span *= 2
+    assert acc is not None
+    return _value(acc, beta, method)
+
+
+def _window_min(x: Tensor, lo: int, hi: float, beta: float, method: str) -> Tensor:
+    return -_window_max(-x, lo, hi, beta, method)
+
+
+def _list_max(xs: list[Tensor], beta: float, method: str) -> Tensor:
+    if all(_all_finite(x) for x in xs):
+        # same summaries as the windows: m is a detached constant shift, w carries the gradient
+        ms = [x.detach() for x in xs]
+        m = ms[0]
+        for other in ms[1:]:
+            m = torch.maximum(m, other)
+        ws = [torch.exp(beta * (x - m)) for x in xs]
+        s0 = sum(ws[1:], ws[0])
+        if method == "softmax":
+            return sum((x * w for x, w in zip(xs[1:], ws[1:])), xs[0] * ws[0]) / s0
+        return m + torch.log(s0) / beta
+    seg = _leaf(xs[0], beta)
+    for x in xs[1:]:
+        seg = _merge(seg, _leaf(x, beta), beta)
+    return _value(seg, beta, method)
+
+
+def _list_min(xs: list[Tensor], beta: float, method: str) -> Tensor:
+    return -_list_max([-x for x in xs], beta, method)
+
+
+def _until(phi: Tensor, psi: Tensor, lo: int, hi: float, beta: float, method: str) -> Tensor:
+    """smax over k in [lo, hi] of smin(psi(t+k), smin of phi[t..t+k]), cut at the end."""
+    n = phi.shape[-1]
+    if lo >= n:
+        return torch.full_like(phi, -math.inf)
+    last = int(min(hi, n - 1))
+    terms = []
+    for k in range(lo, last + 1):
+        left = _window_min(phi, 0, k, beta, method)
+        right = torch.cat(
+            [psi[..., k:], torch.full(psi.shape[:-1] + (k,), -math.inf, dtype=psi.dtype)], dim=-1
+        )
+        terms.append(_list_min([right, left], beta, method))
+    return terms[0] if len(terms) == 1 else _list_max(terms, beta, method)
+
+
+def _tensors(phi: Formula, trace: Any) -> tuple[dict[str, Tensor], tuple[int, ...]]:
+    if not isinstance(trace, Mapping):
+        raise TraceError(
+            "smooth robustness needs a mapping from signal name to a tensor of shape (B, T) or "
+            f"(T,); got {type(trace).__name__}"
+        )
+    names = sorted(phi.signals())
+    missing = [n for n in names if n not in trace]
+    if missing:
+        raise UnknownSignalError(
+            f"the formula reads signal(s) {one_of(missing)} that the trace does not have; "
+            f"available: {one_of(map(str, trace.keys()))}"
+        )
+    out: dict[str, Tensor] = {}
+    shape: tuple[int, ...] | None = None
+    for name in names or list(trace)[:1]:
+        value = trace[name]
+        x = value if isinstance(value, Tensor) else torch.as_tensor(value, dtype=torch.float64)
+        if not x.is_floating_point():
+            x = x.to(torch.get_default_dtype())
+        if x.ndim == 0:
+            raise TraceError(f"signal {name!r} is a single number; give a (B, T) or (T,) tensor")
+        if shape is None:
+            shape = tuple(x.shape)
+        elif tuple(x.shape) != shape:
+            raise TraceError(
+                f"signals have different shapes: {names[0]!r} has {shape}, {name!r} has "
+                f"{tuple(x.shape)}; every signal needs the same (B, T)"
+            )
+        if bool(torch.isnan(x).any()) or bool(torch.isinf(x).any()):
+            raise TraceError(f"signal {name!r} has NaN or infinite samples")
+        out[name] = x
+    if shape is None:
+        raise TraceError("the trace has no signals; give at least one tensor")
+    if shape[-1] == 0:
+        raise TraceError("the trace is empty (0 samples); robustness needs at least one sample")
+    return out, shape
+
+
+def smooth_robustness_signal(
+    phi: Formula, trace: Mapping[str, Any], *, beta: float = 10.0, method: str = "softmax"
+) -> Tensor:
+    """Smooth robustness of ``phi`` at every step.
+
+    Args:
+        phi: the formula (intervals in steps).
+        trace: signal name -> tensor of shape ``(B, T)`` (or ``(T,)``); gradients flow back to
+            these tensors.
+        beta: sharpness > 0; larger is closer to the exact robustness.
+        method: ``"softmax"`` (softmax-weighted mean, the seed's) or ``"logsumexp"``.
+
+    Returns:
+        Tensor of shape ``(B, T)`` (or ``(T,)``).
+    """
+    if not isinstance(phi, Formula):
+        raise TypeError(f"expected an STL formula, got {type(phi).__name__}")
+    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not beta > 0 or math.isinf(beta):
+        raise FormulaError(f"beta must be a positive finite number, got {beta!r}")
+    if method not in METHODS:
+        raise FormulaError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    signals, shape = _tensors(phi, trace)
+    dtype = next(iter(signals.values())).dtype
+    beta = float(beta)
+    memo: dict[Formula, Tensor] = {}
+
+    def ev(node: Formula) -> Tensor:
+        hit = memo.get(node)
+        if hit is not None:
+            return hit
+        match node:
+            case TrueF():
+                out = torch.full(shape, math.inf, dtype=dtype)
+            case Predicate(terms, _, threshold):
+                out = sum(signals[n] * (c * node.sign) for n, c in terms) - threshold * node.sign
+            case Not(arg):
+                out = -ev(arg)
+            case And(args):
+                out = _list_min([ev(a) for a in args], beta, method)
+            case Or(args):
+                out = _list_max([ev(a) for a in args], beta, method)
+            case Implies(left, right):
+                out = _list_max([-ev(left), ev(right)], beta, method)
+            case Eventually(arg, lo, hi):
+                out = _window_max(ev(arg), lo, hi, beta, method)
+            case Always(arg, lo, hi):
+                out = _window_min(ev(arg), lo, hi, beta, method)
+            case Until(left, right, lo, hi):
+                out = _until(ev(left), ev(right), lo, hi, beta, method)
+            case _:
+                raise TypeError(f"not an STL formula: {node!r}")
+        memo[node] = out
+        return out
+
+    return ev(phi)
+
+
+def smooth_robustness(
+    phi: Formula, trace: Mapping[str, Any], *, beta: float = 10.0, t: int = 0,
+    method: str = "softmax",
+) -> Tensor:
+    """Smooth robustness at step ``t``: shape ``(B,)`` for ``(B, T)`` signals, ``()`` for ``(T,)``."""
+    sig = smooth_robustness_signal(phi, trace, beta=beta, method=method)
+    n = sig.shape[-1]
+    if isinstance(t, bool) or not isinstance(t, int) or not 0 <= t < n:
+        raise TraceError(f"t must be an integer step in 0..{n - 1}, got {t!r}")
+    return sig[..., t]

@@ -1,0 +1,192 @@
+"""Predicate library: numpy == torch, torch gradients == finite differences, semantics."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from stepstl.errors import PredicateError, RegistryError, UnknownEntityError
+from stepstl.predicates import REGISTRY, evaluate_channels, get_predicate, instance
+from stepstl.world import Pose, RobotState, tabletop_scene
+
+torch = pytest.importorskip("torch")
+
+SCENE = tabletop_scene()
+
+# One instance per predicate, chosen so the state below is away from kinks (min/max/abs ties).
+INSTANCES = {
+    "goal_position": instance("goal_position", target=(0.05, 0.45, 0.12), tolerance=0.02),
+    "at_offset": instance("at_offset", subject="red_cube", reference="pink_mug",
+                          offset=(-0.08, 0.0, 0.0)),
+    "in_region": instance("in_region", subject="red_cube", region="tray", margin=0.01),
+    "avoid": instance("avoid", obstacle="stove", margin=0.05),
+    "holding": instance("holding", object="green_cube"),
+    "released": instance("released", object="green_cube"),
+    "above": instance("above", subject="red_cube", reference="blue_cube", clearance=0.01),
+    "on_top_of": instance("on_top_of", subject="red_cube", reference="blue_cube"),
+    "safe_end_effector": instance("safe_end_effector", entities=("plate", "blue_bowl"),
+                                  clearance=0.05),
+    "gripper_open": instance("gripper_open", min_width=0.07),
+    "speed_below": instance("speed_below", limit=0.2),
+    "hold_still": instance("hold_still", tolerance=0.01),
+}
+
+
+def _states(batch: tuple[int, ...], seed: int = 0) -> tuple[RobotState, RobotState]:
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform([-0.3, 0.2, 0.05], [0.3, 0.7, 0.35], size=batch + (3,))
+    vel = rng.uniform(-0.3, 0.3, size=batch + (3,))
+    width = rng.uniform(0.0, 0.08, size=batch)
+    np_state = RobotState(pos, vel, width, held="red_cube")
+    t_state = RobotState(
+        torch.tensor(pos, dtype=torch.float64, requires_grad=True),
+        torch.tensor(vel, dtype=torch.float64, requires_grad=True),
+        torch.tensor(width, dtype=torch.float64, requires_grad=True),
+        held="red_cube",
+    )
+    return np_state, t_state
+
+
+def test_every_registered_predicate_is_tested() -> None:
+    assert set(INSTANCES) == set(REGISTRY)
+    assert len(REGISTRY) >= 12
+
+
+def test_import_does_not_load_torch() -> None:
+    code = "import sys, stepstl.predicates, stepstl.world; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("name", sorted(INSTANCES))
+def test_numpy_and_torch_agree(name: str) -> None:
+    np_state, t_state = _states((4, 7))
+    a = INSTANCES[name].evaluate(np_state, SCENE)
+    b = INSTANCES[name].evaluate(t_state, SCENE)
+    assert isinstance(a, np.ndarray) and isinstance(b, torch.Tensor)
+    assert a.shape == (4, 7) and tuple(b.shape) == (4, 7)
+    np.testing.assert_allclose(a, b.detach().numpy(), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", sorted(INSTANCES))
+def test_single_sample_shape(name: str) -> None:
+    np_state, _ = _states(())
+    out = INSTANCES[name].evaluate(np_state, SCENE)
+    assert np.shape(out) == ()
+    assert np.isfinite(out)
+
+
+@pytest.mark.parametrize("name", sorted(INSTANCES))
+def test_torch_gradient_matches_finite_differences(name: str) -> None:
+    _, t_state = _states((5,), seed=3)
+    inst = INSTANCES[name]
+    inputs = (t_state.ee_position, t_state.ee_velocity, t_state.gripper_width)
+
+    def f(pos, vel, width):
+        return inst.evaluate(RobotState(pos, vel, width, held="red_cube"), SCENE)
+
+    assert torch.autograd.gradcheck(f, inputs, eps=1e-6, atol=1e-5, rtol=1e-4)
+
+
+def _one(pos, vel=(0.0, 0.0, 0.0), width=0.08, held=None) -> RobotState:
+    return RobotState(np.array(pos, float), np.array(vel, float), np.array(width, float), held)
+
+
+def test_at_offset_rebinds_to_live_pose() -> None:
+    inst = instance("at_offset", subject="red_cube", reference="pink_mug", offset=(-0.08, 0, 0))
+    mug = SCENE.get("pink_mug").position
+    target = (mug[0] - 0.08, mug[1], 0.1)
+    held = _one(target, held="red_cube")
+    assert float(inst.evaluate(held, SCENE)) == pytest.approx(0.02, abs=1e-5)
+    moved = SCENE.with_poses({"pink_mug": Pose((mug[0] + 0.1, mug[1], mug[2]))})
+    assert float(inst.evaluate(held, moved)) == pytest.approx(0.02 - 0.1, abs=1e-5)
+
+
+def test_avoid_counts_the_held_object() -> None:
+    stove = SCENE.get("stove")
+    p = (stove.position[0] + 0.05 + 0.02 + 0.05 + 0.01, stove.position[1], 0.2)
+    empty = float(instance("avoid", obstacle="stove").evaluate(_one(p), SCENE))
+    assert empty == pytest.approx(0.01, abs=1e-5)
+    with_cube = float(instance("avoid", obstacle="stove").evaluate(_one(p, held="red_cube"), SCENE))
+    assert with_cube == pytest.approx(0.01 - (SCENE.get("red_cube").geometry.radius - 0.02), abs=1e-5)
+
+
+def test_holding_and_released_signs() -> None:
+    cube = SCENE.get("red_cube").position
+    h, r = instance("holding", object="red_cube"), instance("released", object="red_cube")
+    assert float(h.evaluate(_one(cube, held="red_cube"), SCENE)) == pytest.approx(0.01)
+    assert float(r.evaluate(_one(cube, held="red_cube"), SCENE)) == pytest.approx(-0.01)
+    far = (cube[0], cube[1], cube[2] + 0.2)
+    assert float(h.evaluate(_one(far), SCENE)) == pytest.approx(-0.21, abs=1e-5)
+    assert float(r.evaluate(_one(far), SCENE)) > 0
+
+
+def test_on_top_of_and_above_for_stacking() -> None:
+    base = SCENE.get("blue_cube")
+    resting = (base.position[0], base.position[1], base.top + 0.025)
+    on = instance("on_top_of", subject="red_cube", reference="blue_cube")
+    assert float(on.evaluate(_one(resting, held="red_cube"), SCENE)) == pytest.approx(0.01, abs=1e-5)
+    high = (resting[0], resting[1], resting[2] + 0.05)
+    assert float(on.evaluate(_one(high, held="red_cube"), SCENE)) < 0
+    ab = instance("above", subject="red_cube", reference="blue_cube", clearance=0.01)
+    assert float(ab.evaluate(_one(high, held="red_cube"), SCENE)) == pytest.approx(0.025, abs=1e-5)
+
+
+def test_safe_end_effector_beside_or_above() -> None:
+    plate = SCENE.get("plate")
+    inst = instance("safe_end_effector", entities=("plate",), clearance=0.05)
+    over_low = (plate.position[0], plate.position[1], plate.top + 0.03)
+    over_high = (plate.position[0], plate.position[1], plate.top + 0.08)
+    assert float(inst.evaluate(_one(over_low), SCENE)) == pytest.approx(-0.02, abs=1e-5)
+    assert float(inst.evaluate(_one(over_high), SCENE)) == pytest.approx(0.03, abs=1e-5)
+    beside = (plate.position[0] + 0.5, plate.position[1], 0.01)
+    assert float(inst.evaluate(_one(beside), SCENE)) > 0
+
+
+def test_goal_position_axes() -> None:
+    inst = instance("goal_position", target=(0.1, 0.4, 0.0), tolerance=0.01, axes="xy")
+    assert float(inst.evaluate(_one((0.1, 0.4, 0.3)), SCENE)) == pytest.approx(0.01, abs=1e-5)
+
+
+def test_speed_and_gripper() -> None:
+    assert float(instance("speed_below", limit=0.2).evaluate(
+        _one((0, 0.4, 0.2), vel=(0.3, 0.4, 0.0)), SCENE)) == pytest.approx(-0.3)
+    assert float(instance("gripper_open").evaluate(_one((0, 0.4, 0.2), width=0.03), SCENE)) == (
+        pytest.approx(-0.04)
+    )
+
+
+def test_instance_errors() -> None:
+    with pytest.raises(RegistryError, match=r"no predicate named 'near'; registered predicates: .*'avoid'"):
+        instance("near")
+    with pytest.raises(PredicateError, match=r"predicate 'avoid' needs parameter 'obstacle'"):
+        instance("avoid")
+    with pytest.raises(PredicateError, match=r"predicate 'avoid' has no parameter\(s\) 'radius'"):
+        instance("avoid", obstacle="stove", radius=0.1)
+    with pytest.raises(PredicateError, match=r"'margin' must be >= 0 .*got -0.1"):
+        instance("avoid", obstacle="stove", margin=-0.1)
+    with pytest.raises(PredicateError, match=r"'offset' must be \[x, y, z\] in metres"):
+        instance("at_offset", reference="pink_mug", offset=(1, 2))
+    with pytest.raises(PredicateError, match=r"'axes' must be a non-empty subset of 'xyz'"):
+        instance("goal_position", target=(0, 0, 0), axes="xw")
+
+
+def test_unknown_entity_at_evaluation() -> None:
+    with pytest.raises(UnknownEntityError, match=r"channel 'avoid.fire': no entity named 'fire'"):
+        evaluate_channels({"avoid.fire": instance("avoid", obstacle="fire")}, _one((0, .4, .2)), SCENE)
+
+
+def test_bad_state_shapes() -> None:
+    with pytest.raises(PredicateError, match=r"ee_position must be an array of shape \(\.\.\., 3\)"):
+        RobotState(np.zeros(2), np.zeros(3), np.array(0.0))
+    with pytest.raises(PredicateError, match=r"RobotState shapes disagree"):
+        RobotState(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(3))
+
+
+def test_describe_mentions_units() -> None:
+    text = get_predicate("avoid").describe()
+    assert text.startswith("avoid(obstacle: entity, margin: length = 0.05)")
+    assert "m" in text
