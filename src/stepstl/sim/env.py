@@ -71,7 +71,7 @@ class EnvConfig:
     control: str = "position"
     dt: float = 0.02
     controller: ControllerConfig = field(default_factory=ControllerConfig)
-    home_pos: tuple[float, float, float] = (0.0, 0.25, 0.20)
+    home_pos: tuple[float, float, float] = (0.0, 0.17, 0.28)
     home_yaw: float = 0.0
     settle_time: float = 0.2
     max_episode_steps: int = 1500

@@ -49,8 +49,8 @@
           contype="1" conaffinity="1"/>
     <geom name="table" type="box" pos="0 0.3 -0.02" size="0.6 0.45 0.02" material="table"
           contype="1" conaffinity="1" friction="0.8 0.01 0.001"/>
-    <camera name="front" pos="0 1.15 0.6" xyaxes="-1 0 0 0 -0.6 0.8" fovy="45"/>
-    <camera name="top" pos="0 0.33 0.85" xyaxes="1 0 0 0 1 0" fovy="45"/>
+    <camera name="front" pos="0 0.95 0.45" xyaxes="-1 0 0 0 -0.587 0.809" fovy="45"/>
+    <camera name="top" pos="0 0.36 0.9" xyaxes="1 0 0 0 1 0" fovy="42"/>
 
     <body name="base" childclass="arm">
       <geom name="base_geom" type="cylinder" pos="0 0 0.03" size="0.065 0.03" contype="0" conaffinity="0"

@@ -1,0 +1,172 @@
+"""Plug-in interfaces of the perception pipeline, and the implementations that need no model.
+
+A *segmenter* turns a frame into instance masks (Segment-Anything on the real robot; the
+simulator's segmentation channel in simulation). A *labeler* names each mask: a canonical
+entity name, a :class:`stepstl.world.Label`, a role and optionally the known geometry of
+that kind of object (a VLM on the real robot; the model's names in simulation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from stepstl.errors import PerceptionError
+from stepstl.perception.camera import RGBDFrame
+from stepstl.world import Geometry, Label, Role
+
+
+@dataclass(frozen=True, eq=False)
+class InstanceMask:
+    """One instance found by a segmenter.
+
+    Attributes:
+        mask: boolean pixel mask, shape (H, W).
+        instance_id: the segmenter's id for it (stable within one frame).
+        score: confidence in [0, 1].
+    """
+
+    mask: np.ndarray
+    instance_id: int
+    score: float = 1.0
+
+    @property
+    def pixels(self) -> int:
+        """Number of pixels in the mask."""
+        return int(np.count_nonzero(self.mask))
+
+    def centroid(self) -> tuple[float, float]:
+        """Pixel-space centroid ``(u, v)`` (column, row, centres at +0.5)."""
+        rows, cols = np.nonzero(self.mask)
+        if rows.size == 0:
+            raise PerceptionError(f"instance {self.instance_id} has an empty mask")
+        return float(cols.mean() + 0.5), float(rows.mean() + 0.5)
+
+
+@dataclass(frozen=True)
+class MaskLabel:
+    """What a labeler says about one mask.
+
+    Attributes:
+        name: canonical entity name (``red_cube``).
+        label: category, colour and size words.
+        role: typed role of the entity.
+        geometry: the known shape and size of that kind of object, or ``None`` to have the
+            pipeline estimate a cylinder from the points.
+    """
+
+    name: str
+    label: Label
+    role: Role
+    geometry: Geometry | None = None
+
+
+@runtime_checkable
+class Segmenter(Protocol):
+    """Finds instance masks in a frame."""
+
+    def segment(self, frame: RGBDFrame) -> list[InstanceMask]:
+        """Return the instances found in ``frame``."""
+        ...
+
+
+@runtime_checkable
+class Labeler(Protocol):
+    """Names instance masks."""
+
+    def label(self, frame: RGBDFrame, instance: InstanceMask) -> MaskLabel | None:
+        """Return the label of ``instance``, or ``None`` to drop it (not an entity)."""
+        ...
+
+
+class SegmentationChannelSegmenter:
+    """Masks from the frame's own segmentation channel (a simulator renders one).
+
+    Args:
+        min_pixels: instances with fewer pixels are dropped (slivers behind occluders).
+    """
+
+    def __init__(self, min_pixels: int = 12) -> None:
+        self.min_pixels = int(min_pixels)
+
+    def segment(self, frame: RGBDFrame) -> list[InstanceMask]:
+        """One mask per non-negative id in ``frame.segmentation``.
+
+        Raises:
+            PerceptionError: the frame has no segmentation channel.
+        """
+        if frame.segmentation is None:
+            raise PerceptionError(
+                f"frame from {frame.camera!r} has no segmentation channel; render one (the "
+                f"simulator's seg image) or use a segmenter that works from RGB"
+            )
+        seg = np.asarray(frame.segmentation)
+        out = []
+        for i in np.unique(seg):
+            if i < 0:
+                continue
+            m = seg == i
+            if np.count_nonzero(m) >= self.min_pixels:
+                out.append(InstanceMask(mask=m, instance_id=int(i)))
+        return out
+
+
+class TableLabeler:
+    """Labels looked up by instance id (the simulator knows which body each id is).
+
+    Args:
+        table: ``{instance_id: MaskLabel}``; ids not in the table are dropped.
+    """
+
+    def __init__(self, table: Mapping[int, MaskLabel]) -> None:
+        self.table = dict(table)
+
+    def label(self, frame: RGBDFrame, instance: InstanceMask) -> MaskLabel | None:
+        """The table's entry for ``instance.instance_id``, or ``None``."""
+        return self.table.get(instance.instance_id)
+
+
+#: Reference colours for :func:`color_name` (sRGB 0-255).
+REFERENCE_COLORS: dict[str, tuple[int, int, int]] = {
+    "red": (217, 31, 31), "green": (38, 178, 51), "blue": (38, 76, 217),
+    "yellow": (242, 217, 38), "pink": (242, 115, 178), "orange": (242, 128, 26),
+    "purple": (140, 51, 191), "white": (242, 242, 242), "black": (20, 20, 20),
+    "grey": (128, 128, 133), "brown": (128, 82, 46), "cyan": (38, 191, 204),
+}
+
+
+def color_name(rgb: np.ndarray, mask: np.ndarray | None = None,
+               palette: Mapping[str, tuple[int, int, int]] = REFERENCE_COLORS) -> str:
+    """Name the dominant colour of the masked pixels by nearest chromaticity.
+
+    Shading scales brightness, so pixels are compared after normalising by their intensity
+    (chromaticity), with intensity kept as a weaker third cue to tell white, grey and black.
+
+    Args:
+        rgb: image, shape (H, W, 3) uint8, or pixels (M, 3).
+        mask: boolean mask (H, W) selecting the pixels; ``None`` uses all.
+        palette: names and reference colours.
+
+    Returns:
+        The palette name with the most votes among the pixels.
+    """
+    px = np.asarray(rgb, dtype=float)
+    px = px[np.asarray(mask, bool)] if mask is not None else px.reshape(-1, 3)
+    if px.size == 0:
+        raise PerceptionError("color_name got no pixels; the mask is empty")
+    names = list(palette)
+    ref = np.array([palette[n] for n in names], dtype=float)
+
+    def feats(a: np.ndarray) -> np.ndarray:
+        s = a.sum(axis=1, keepdims=True) + 1e-6
+        return np.concatenate([a / s, 0.35 * s / 765.0], axis=1)
+
+    f_px, f_ref = feats(px), feats(ref)
+    # Shadows darken white towards grey; weigh the brightest half of the pixels only.
+    bright = px.sum(axis=1) >= np.median(px.sum(axis=1))
+    d = ((f_px[bright, None, :] - f_ref[None, :, :]) ** 2).sum(axis=2)
+    votes = np.bincount(d.argmin(axis=1), minlength=len(names))
+    return names[int(votes.argmax())]
