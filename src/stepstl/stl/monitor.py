@@ -458,10 +458,10 @@ class SignalMonitor:
                 _read(sample, self.names)
         vals = self._vals
         for slot, terms, offset in self._preds:
-            acc = -offset
-            for name, coef in terms:
-                acc += coef * row[name]
-            vals[slot] = acc
+            acc = 0.0
+            for name, coef in terms:  # same operation order as the offline evaluator
+                acc += row[name] * coef
+            vals[slot] = acc - offset
         for step in self._steps:
             step()
         self._recent.append(row)

@@ -1,0 +1,196 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import stepstl.stl.robustness as rob
+from stepstl.errors import TraceError, UnknownSignalError
+from stepstl.stl import horizon, parse
+from stepstl.stl.ast import Not
+from stepstl.stl.robustness import robustness, robustness_signal, satisfies
+from tests.stl import naive
+from tests.stl.strategies import formulas, traces
+
+
+def oracle_signal(phi, trace):
+    plain = {k: list(v) for k, v in trace.items()}
+    n = len(next(iter(plain.values())))
+    return np.array([naive.rho(phi, plain, t) for t in range(n)])
+
+
+@given(formulas(), traces())
+def test_equals_the_naive_semantics(phi, trace):
+    np.testing.assert_array_equal(robustness_signal(phi, trace), oracle_signal(phi, trace))
+
+
+@given(formulas(), traces(), st.data())
+def test_robustness_at_t_equals_the_signal(phi, trace, data):
+    t = data.draw(st.integers(0, len(trace["x"]) - 1))
+    assert robustness(phi, trace, t) == robustness_signal(phi, trace)[t]
+
+
+@given(formulas(), traces())
+def test_negation_flips_the_sign(phi, trace):
+    np.testing.assert_array_equal(
+        robustness_signal(Not(phi), trace), -robustness_signal(phi, trace)
+    )
+
+
+@given(formulas(), traces(), st.data())
+def test_sign_agrees_with_boolean_satisfaction(phi, trace, data):
+    t = data.draw(st.integers(0, len(trace["x"]) - 1))
+    rho = robustness(phi, trace, t)
+    sat = satisfies(phi, trace, t)
+    assert sat == naive.holds(phi, {k: list(v) for k, v in trace.items()}, t)
+    if rho > 0:
+        assert sat
+    if rho < 0:
+        assert not sat
+
+
+@given(formulas(bounded=True), traces(min_len=2, max_len=40), st.data())
+def test_reads_only_samples_inside_the_horizon(phi, trace, data):
+    n = len(trace["x"])
+    t = data.draw(st.integers(0, n - 1))
+    stop = t + int(horizon(phi)) + 1
+    before = robustness(phi, trace, t)
+    scrambled = {k: v.copy() for k, v in trace.items()}
+    for v in scrambled.values():
+        v[:t] = 99.0
+        v[stop:] = -99.0
+    assert robustness(phi, scrambled, t) == before
+
+
+@given(formulas(depth=3), traces(min_len=30, max_len=120))
+def test_chunked_evaluation_matches(phi, trace):
+    whole = robustness_signal(phi, trace)
+    saved = rob._CHUNK
+    rob._CHUNK = 7
+    try:
+        np.testing.assert_array_equal(robustness_signal(phi, trace), whole)
+    finally:
+        rob._CHUNK = saved
+
+
+@pytest.mark.parametrize("width", [1, 2, 3, 5, 8, 13, 64, 100])
+@pytest.mark.parametrize("op", [np.minimum, np.maximum])
+def test_block_algorithm_matches_doubling(monkeypatch, width, op):
+    x = np.random.default_rng(width).standard_normal(257)
+    expected = rob.sliding(x, 2, 2 + width - 1, op)
+    monkeypatch.setattr(rob, "_BLOCK_WIDTH", 1)
+    np.testing.assert_array_equal(rob.sliding(x, 2, 2 + width - 1, op), expected)
+
+
+def test_interval_width_does_not_change_the_algorithm_result():
+    x = np.random.default_rng(0).standard_normal(50_000)
+    for hi in (10, 10_000, 40_000):
+        got = robustness_signal(parse(f"G[0,{hi}](x > 0)"), {"x": x})
+        # the running minimum from the end is the answer for the last window positions
+        np.testing.assert_array_equal(got[-5:], np.minimum.accumulate(x[::-1])[::-1][-5:])
+        assert got[0] == x[: hi + 1].min()
+
+
+def test_finite_trace_convention():
+    trace = {"x": np.array([1.0, 2.0, 3.0])}
+    # windows cut at the last sample
+    np.testing.assert_array_equal(robustness_signal(parse("G[0,5](x > 0)"), trace), [1, 2, 3])
+    np.testing.assert_array_equal(robustness_signal(parse("F[1,5](x > 0)"), trace), [3, 3, -math.inf])
+    # empty windows give the operator's identity
+    assert robustness(parse("G[4,5](x > 0)"), trace) == math.inf
+    assert robustness(parse("F[4,5](x > 0)"), trace) == -math.inf
+    assert robustness(parse("(x > 0) U[4,5] (x > 0)"), trace) == -math.inf
+    assert robustness(parse("true"), trace) == math.inf
+
+
+def test_until_holds_left_on_the_closed_interval():
+    # left fails exactly where right first holds: the seed's [t, t'] semantics says false
+    trace = {"a": np.array([1.0, 1.0, -1.0]), "b": np.array([-1.0, -1.0, 1.0])}
+    assert robustness(parse("(a > 0) U[0,2] (b > 0)"), trace) == -1.0
+    assert not satisfies(parse("(a > 0) U[0,2] (b > 0)"), trace)
+    trace["a"][2] = 0.5
+    assert robustness(parse("(a > 0) U[0,2] (b > 0)"), trace) == 0.5
+
+
+def test_strict_comparisons_in_boolean_semantics():
+    trace = {"x": np.array([0.0])}
+    assert satisfies(parse("x >= 0"), trace)
+    assert not satisfies(parse("x > 0"), trace)
+    assert robustness(parse("x > 0"), trace) == robustness(parse("x >= 0"), trace) == 0.0
+
+
+def test_batched_traces():
+    rng = np.random.default_rng(1)
+    x, y = rng.standard_normal((4, 30)), rng.standard_normal((4, 30))
+    phi = parse("G[0,5]((x > 0) -> F[1,3](y > 0.2))")
+    batch = robustness_signal(phi, {"x": x, "y": y})
+    assert batch.shape == (4, 30)
+    for b in range(4):
+        np.testing.assert_array_equal(batch[b], robustness_signal(phi, {"x": x[b], "y": y[b]}))
+    np.testing.assert_array_equal(robustness(phi, {"x": x, "y": y}, 3), batch[:, 3])
+
+
+class Frame:
+    """A minimal data frame: columns and column access returning an object with to_numpy."""
+
+    class Column:
+        def __init__(self, values):
+            self.values = values
+
+        def to_numpy(self):
+            return np.asarray(self.values)
+
+    def __init__(self, data):
+        self.data = data
+        self.columns = list(data)
+
+    def __getitem__(self, name):
+        return Frame.Column(self.data[name])
+
+
+def test_trace_kinds():
+    phi = parse("F[0,2](x - y > 0)")
+    plain = {"x": [0.0, 1.0, 0.5], "y": [0.2, 0.1, 0.0]}
+    expected = robustness_signal(phi, plain)
+    rec = np.zeros(3, dtype=[("x", float), ("y", float)])
+    rec["x"], rec["y"] = plain["x"], plain["y"]
+    np.testing.assert_array_equal(robustness_signal(phi, rec), expected)
+    np.testing.assert_array_equal(robustness_signal(phi, Frame(plain)), expected)
+
+
+@pytest.mark.parametrize(
+    "trace, error, message",
+    [
+        ({"x": [1.0], "z": [2.0]}, UnknownSignalError, r"signal\(s\) 'y' .* available: 'x', 'z'"),
+        ({"x": [1.0, 2.0], "y": [1.0]}, TraceError, "different lengths: 'x' has shape \\(2,\\), 'y' has shape \\(1,\\)"),
+        ({"x": [], "y": []}, TraceError, "the trace is empty"),
+        ({}, TraceError, "has no signals"),
+        ({"x": [1.0, float("nan")], "y": [0.0, 0.0]}, TraceError, r"'x' has a non-finite sample \(nan\) at index 1"),
+        ({"x": [1.0, float("inf")], "y": [0.0, 0.0]}, TraceError, "non-finite sample \\(inf\\)"),
+        ({"x": ["a"], "y": [0.0]}, TraceError, "must hold numbers"),
+        ({"x": 1.0, "y": 2.0}, TraceError, "single number"),
+        ([1.0, 2.0], TraceError, "must be a mapping from signal name"),
+    ],
+)
+def test_bad_traces(trace, error, message):
+    with pytest.raises(error, match=message):
+        robustness_signal(parse("G[0,1](x - y > 0)"), trace)
+
+
+def test_bad_anchor_step():
+    trace = {"x": [1.0, 2.0]}
+    with pytest.raises(TraceError, match=r"t = 2 is outside the trace, which has steps 0..1"):
+        robustness(parse("x > 0"), trace, 2)
+    with pytest.raises(TraceError, match="t must be an integer"):
+        robustness(parse("x > 0"), trace, 0.5)
+
+
+def test_not_a_formula():
+    with pytest.raises(TypeError, match="expected an STL formula"):
+        robustness_signal("x > 0", {"x": [1.0]})
+
+
+def test_unknown_signal_error_is_also_a_key_error():
+    with pytest.raises(KeyError):
+        robustness(parse("q > 0"), {"x": [1.0]})
