@@ -118,26 +118,17 @@ def _window_max(x: Tensor, lo: int, hi: float, beta: float, method: str) -> Tens
     return out
 
 
-def _window_max_finite(x: Tensor, length: int, beta: float, method: str) -> Tensor:
-    """Forward windows x[s .. s+length-1] cut at the end, for finite x; positions 0..n-1.
+def _forward_windows(m: Tensor, s0: Tensor, s1: Tensor, length: int, pick) -> tuple:
+    """Merge per-sample summaries over forward windows [s, s+length-1], positions 0..n-1.
 
-    Arrays shrink instead of being shifted: a summary of 2^k samples exists at every position
-    whose segment fits in x padded by length-1 empty samples.
+    A summary (m, s0, s1) stands for the sums s0, s1 scaled by exp(m): merging two takes the
+    extremum M of m (``pick`` is torch.maximum, or torch.minimum for sums of exp(-m)) and
+    rescales each side by exp(-|m - M|) <= 1, so nothing overflows. The inputs carry
+    ``length - 1`` padding entries at the end; arrays shrink instead of being shifted, so a
+    summary of 2^k samples exists at every position whose segment fits.
     """
-    n = x.shape[-1]
-    pad = length - 1
-    if pad:
-        xp = torch.cat([x, torch.full(x.shape[:-1] + (pad,), _EMPTY, dtype=x.dtype)], -1)
-        valid = torch.cat([torch.ones(n, dtype=x.dtype), torch.zeros(pad, dtype=x.dtype)])
-    else:
-        xp, valid = x, None
-    # Work in scaled units u = beta * x: m is max u, s0 = sum exp(u - m), s1 = sum x exp(u - m).
-    up = xp * beta
-    m = up.detach()
-    w = torch.exp(up - m)  # value 1, gradient 1 in u: m is a constant shift
-    if valid is not None:
-        w = w * valid
-    level = (m, w, xp * w)
+    n = m.shape[-1] - (length - 1)
+    level = (m, s0, s1)
     acc = None
     covered, span = 0, 1
     remaining = length
@@ -147,29 +138,82 @@ def _window_max_finite(x: Tensor, length: int, beta: float, method: str) -> Tens
                 acc = level
             else:
                 size = min(acc[0].shape[-1], level[0].shape[-1] - covered)
-                acc = _merge_finite(
+                acc = _merge_summaries(
                     tuple(a[..., :size] for a in acc),
                     tuple(b[..., covered : covered + size] for b in level),
-                    beta,
+                    pick,
                 )
             covered += span
         remaining >>= 1
         if not remaining:
             break
         size = level[0].shape[-1] - span
-        level = _merge_finite(
-            tuple(a[..., :size] for a in level), tuple(b[..., span:] for b in level), beta
+        level = _merge_summaries(
+            tuple(a[..., :size] for a in level), tuple(b[..., span:] for b in level), pick
         )
         span *= 2
-    m, s0, s1 = (a[..., :n] for a in acc)
-    return s1 / s0 if method == "softmax" else (m + torch.log(s0)) / beta
+    return tuple(a[..., :n] for a in acc)
 
 
-def _merge_finite(a: tuple, b: tuple, beta: float) -> tuple:
-    m = torch.maximum(a[0], b[0])
-    ca = torch.exp(a[0] - m)
-    cb = torch.exp(b[0] - m)
+def _merge_summaries(a: tuple, b: tuple, pick) -> tuple:
+    m = pick(a[0], b[0])
+    ca = torch.exp(-(a[0] - m).abs())
+    cb = torch.exp(-(b[0] - m).abs())
     return m, ca * a[1] + cb * b[1], ca * a[2] + cb * b[2]
+
+
+def _padded(x: Tensor, pad: int, fill: float) -> Tensor:
+    if not pad:
+        return x
+    return torch.cat([x, torch.full(x.shape[:-1] + (pad,), fill, dtype=x.dtype)], -1)
+
+
+class _WindowMax(torch.autograd.Function):
+    """Smooth max over forward windows of finite samples, with an analytic backward pass.
+
+    Forward: u = beta x; for a window W_s, L_s = log sum_W exp(u) (the log partition) and
+    V_s = sum_W x exp(u - L_s) (softmax) or V_s = L_s / beta (log-sum-exp).
+    Backward: with p_si = exp(u_i - L_s), dV_s/dx_i = p_si (1 + beta (x_i - V_s)) (softmax)
+    or p_si (log-sum-exp). The sums over the windows that hold i are forward windows of the
+    reversed sequence, merged like the forward ones with the minimum of L as the shift, so
+    exp(u_i - min L) <= 1 too.
+    """
+
+    @staticmethod
+    def forward(ctx, x: Tensor, length: int, beta: float, method: str) -> Tensor:
+        n = x.shape[-1]
+        pad = length - 1
+        u = _padded(x * beta, pad, _EMPTY)
+        valid = _padded(torch.ones(n, dtype=x.dtype), pad, 0.0).expand_as(u)
+        m, s0, s1 = _forward_windows(u, valid, _padded(x, pad, 0.0) * valid, length,
+                                     torch.maximum)
+        log_z = m + torch.log(s0)
+        value = s1 / s0 if method == "softmax" else log_z / beta
+        ctx.save_for_backward(x, value, log_z)
+        ctx.length, ctx.beta, ctx.method = length, beta, method
+        return value
+
+    @staticmethod
+    def backward(ctx, grad: Tensor):
+        x, value, log_z = ctx.saved_tensors
+        length, beta = ctx.length, ctx.beta
+        pad = length - 1
+        c = _padded(log_z.flip(-1), pad, -_EMPTY)
+        ga = _padded(grad.flip(-1), pad, 0.0)
+        u = x * beta
+        if ctx.method == "softmax":
+            gb = _padded((grad * value).flip(-1), pad, 0.0)
+            cmin, sa, sb = _forward_windows(c, ga, gb, length, torch.minimum)
+            out = torch.exp(u - cmin.flip(-1)) * ((1 + u) * sa.flip(-1) - beta * sb.flip(-1))
+        else:
+            cmin, sa, _ = _forward_windows(c, ga, ga, length, torch.minimum)
+            out = torch.exp(u - cmin.flip(-1)) * sa.flip(-1)
+        return out, None, None, None
+
+
+def _window_max_finite(x: Tensor, length: int, beta: float, method: str) -> Tensor:
+    """Smooth max of x[..., s .. s+length-1] cut at the end, for finite x; positions 0..n-1."""
+    return _WindowMax.apply(x, length, beta, method)
 
 
 def _window_max_general(x: Tensor, length: int, beta: float, method: str) -> Tensor:
