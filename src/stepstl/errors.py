@@ -136,3 +136,7 @@ class SpecError(StepError, ValueError):
     def __init__(self, message: str, issues: tuple = ()) -> None:
         self.issues = tuple(issues)
         super().__init__(message)
+
+
+class ControlError(StepError, ValueError):
+    """An MPC controller, optimizer or dynamics model was configured or called with bad input."""

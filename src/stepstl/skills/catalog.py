@@ -161,11 +161,15 @@ class Target:
         point: the end-effector goal position (for placed objects: the object centre).
         planar: only x and y are meaningful (object placements land on whatever is below).
         moves: the entity relocated by the skill, or None.
+        reference: the entity whose live pose anchors ``point`` (None: an absolute point).
+        offset: ``point - position(reference)`` (static geometry only), metres.
     """
 
     point: tuple[float, float, float]
     planar: bool
     moves: str | None = None
+    reference: str | None = None
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 GoalFn = Callable[[Mapping[str, Any], Scene], SkillGoal]
@@ -228,7 +232,9 @@ class SkillDef:
         for group in self.one_of:
             lines.append(f"  give exactly one of: {', '.join(group)}")
         lines.append(f"  constraints: {', '.join(self.constraints)}")
-        lines.append(f"  default executor: {self.executor}; default duration: {self.duration:g} s"
+        budget = ("window: the duration parameter" if self.maintain
+                  else f"default duration: {self.duration:g} s")
+        lines.append(f"  default executor: {self.executor}; {budget}"
                      + (f"; holds the goal {self.hold:g} s" if self.hold else ""))
         lines.append(f"  STL: {self.template}")
         return "\n".join(lines)
@@ -299,8 +305,9 @@ def _ee_target(params: Mapping[str, Any], scene: Scene) -> Target:
     if params.get("point") is not None:
         return Target(tuple(params["point"]), planar=False)
     ref = scene.get(params["target"]).position
-    off = params.get("offset", (0.0, 0.0, 0.0))
-    return Target(tuple(r + o for r, o in zip(ref, off)), planar=False)
+    off = tuple(params.get("offset", (0.0, 0.0, 0.0)))
+    return Target(tuple(r + o for r, o in zip(ref, off)), planar=False,
+                  reference=params["target"], offset=off)
 
 
 def _move_to_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
@@ -323,7 +330,7 @@ def _pick_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
 
 
 def _pick_target(params: Mapping[str, Any], scene: Scene) -> Target:
-    return Target(scene.get(params["object"]).position, planar=False)
+    return Target(scene.get(params["object"]).position, planar=False, reference=params["object"])
 
 
 def _placement(params: Mapping[str, Any], scene: Scene, ref_key: str) -> Atom:
@@ -349,8 +356,9 @@ def _place_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
 def _placed_target(ref_key: str) -> TargetFn:
     def target(params: Mapping[str, Any], scene: Scene) -> Target:
         ref = scene.get(params[ref_key]).position
-        off = params["offset"]
-        return Target(tuple(r + o for r, o in zip(ref, off)), planar=True, moves=params["object"])
+        off = tuple(params["offset"])
+        return Target(tuple(r + o for r, o in zip(ref, off)), planar=True, moves=params["object"],
+                      reference=params[ref_key], offset=off)
 
     return target
 
@@ -367,8 +375,9 @@ def _stack_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
 def _stack_target(params: Mapping[str, Any], scene: Scene) -> Target:
     base = scene.get(params["base"])
     obj = scene.get(params["object"])
-    point = (base.position[0], base.position[1], base.top + 0.5 * obj.geometry.height)
-    return Target(point, planar=False, moves=obj.name)
+    off = (0.0, 0.0, 0.5 * (base.geometry.height + obj.geometry.height))
+    point = tuple(b + o for b, o in zip(base.position, off))
+    return Target(point, planar=False, moves=obj.name, reference=base.name, offset=off)
 
 
 def _push_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
@@ -389,8 +398,9 @@ def _hover_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
 
 def _hover_target(params: Mapping[str, Any], scene: Scene) -> Target:
     target = scene.get(params["target"])
-    p = target.position
-    return Target((p[0], p[1], target.top + params["height"]), planar=False)
+    off = (0.0, 0.0, 0.5 * target.geometry.height + params["height"])
+    return Target(tuple(p + o for p, o in zip(target.position, off)), planar=False,
+                  reference=target.name, offset=off)
 
 
 def _wait_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:

@@ -10,6 +10,7 @@ spec fits a catalog and a scene is :func:`stepstl.spec.validate`'s job.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, StrictStr
@@ -135,6 +136,23 @@ class TaskSpec(_Model):
         return json.dumps(self.model_dump(mode="json"), indent=2)
 
 
-def task_spec_json_schema() -> dict[str, Any]:
-    """The JSON Schema of :class:`TaskSpec`, for structured-output prompts."""
-    return TaskSpec.model_json_schema()
+def task_spec_json_schema(
+    skills: Sequence[str] | None = None, applies_to: Sequence[str] | None = None
+) -> dict[str, Any]:
+    """The JSON Schema of :class:`TaskSpec`, for structured-output prompts.
+
+    Args:
+        skills: when given, ``Subtask.skill`` is restricted to these names (``catalog.names``).
+        applies_to: when given, ``applies_to`` items are restricted to these values (the typed
+            roles plus the scene's entity names).
+    """
+    schema = TaskSpec.model_json_schema()
+    defs = schema["$defs"]
+    if skills is not None:
+        defs["Subtask"]["properties"]["skill"]["enum"] = list(skills)
+    if applies_to is not None:
+        for name, body in defs.items():
+            prop = body.get("properties", {}).get("applies_to")
+            if prop is not None:
+                prop["items"] = {"type": "string", "enum": list(applies_to)}
+    return schema

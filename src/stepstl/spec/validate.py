@@ -285,7 +285,7 @@ class _Checker:
         params = self._params(base, skill, sub.params)
         local = [self._constraint(f"{base}.constraints[{j}]", c, "local")
                  for j, c in enumerate(sub.constraints)]
-        for j, (c, rc) in enumerate(zip(sub.constraints, local)):
+        for j, c in enumerate(sub.constraints):
             if c.kind not in skill.constraints:
                 self.add(f"{base}.constraints[{j}].kind", "unsupported_constraint",
                          f"skill {skill.name!r} does not support constraint {c.kind!r}",

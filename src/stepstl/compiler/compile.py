@@ -1,0 +1,252 @@
+"""TaskSpec -> Plan: deterministic compilation of skills and constraints into STL.
+
+For each subtask:
+
+1. The skill's goal (spatial atoms + gripper conditions) becomes one predicate per atom,
+   ``channel >= 0``, conjoined; a ``goal_position`` constraint replaces the spatial atoms.
+2. The goal window: the skill's default budget ``[0, D]`` (subtask-anchored), or the
+   intersection of the timing constraints (``time_window`` [a,b], ``deadline`` [0,by],
+   ``not_before`` [after, after + D] unless an upper bound is given), anchored as they say.
+   Seconds become steps with ``round(t / dt)``.
+3. The goal clause is ``F[a,b](goal)``, ``F[a,b](G[0,h](goal))`` when it must hold ``h``
+   (``hold_for``, or the skill's own hold), or ``G[0,d](goal)`` for maintaining skills.
+4. ``not_before`` adds ``G[0,a-1](!goal)``. Guards (the skill's invariants) and the local and
+   global ``avoid``, ``safe_height`` and ``speed_limit`` constraints become ``G[0,T](...)`` with
+   ``T = b + h``, on the same clock as the goal window.
+
+Every clause keeps its anchor and provenance (JSON path and words).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from stepstl.errors import SpecError
+from stepstl.predicates import END_EFFECTOR, PredicateInstance, instance
+from stepstl.skills.catalog import Atom, Catalog, SkillGoal
+from stepstl.spec.issues import format_issues
+from stepstl.spec.schema import TaskSpec
+from stepstl.spec.validate import ResolvedConstraint, ResolvedSubtask, resolve
+from stepstl.stl import TRUE, Always, And, Eventually, Formula, Not, signal
+from stepstl.compiler.plan import SUBTASK, Clause, Motion, Plan, PlanSubtask, Window
+from stepstl.world.scene import Role, Scene
+
+
+def compile_plan(
+    spec: TaskSpec | Mapping[str, Any] | str, catalog: Catalog, scene: Scene,
+    *, dt: float | None = None,
+) -> Plan:
+    """Compile a task spec into a :class:`Plan`.
+
+    Args:
+        spec: the task spec (model, dict or JSON text).
+        catalog: the skill catalog.
+        scene: the scene (entity roles and geometry; poses are re-read at run time).
+        dt: sample period in seconds; defaults to ``scene.platform.dt``.
+
+    Raises:
+        SpecError: the spec does not validate; ``exc.issues`` lists every issue.
+    """
+    issues, resolved = resolve(spec, catalog, scene)
+    if resolved is None:
+        raise SpecError(
+            "the task spec does not validate; fix these issues and compile again:\n"
+            + format_issues(issues),
+            tuple(issues),
+        )
+    step = scene.platform.dt if dt is None else dt
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0:
+        raise SpecError(f"dt must be a positive number of seconds, got {dt!r}")
+    subtasks = tuple(_compile_subtask(rs, scene, float(step)) for rs in resolved.subtasks)
+    return Plan(resolved.instruction, float(step), subtasks)
+
+
+class _Channels:
+    """Names channels ``<predicate>.<entities>``; a second, different instance gets ``.v2``."""
+
+    def __init__(self) -> None:
+        self.items: dict[str, PredicateInstance] = {}
+
+    def name(self, inst: PredicateInstance) -> str:
+        stem = inst.stem()
+        candidate, k = stem, 1
+        while candidate in self.items and self.items[candidate] != inst:
+            k += 1
+            candidate = f"{stem}.v{k}"
+        self.items[candidate] = inst
+        return candidate
+
+
+def _steps(seconds: float, dt: float) -> int:
+    return int(round(seconds / dt))
+
+
+def _conj(parts: list[Formula]) -> Formula:
+    return parts[0] if len(parts) == 1 else And(tuple(parts))
+
+
+def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtask:
+    skill = rs.skill
+    params = dict(rs.params)
+    goal: SkillGoal = skill.goal(params, scene)
+    by_kind: dict[str, list[ResolvedConstraint]] = {}
+    for c in rs.constraints:
+        by_kind.setdefault(c.kind, []).append(c)
+
+    spatial = list(goal.spatial)
+    override = by_kind.get("goal_position", [None])[0]
+    if override is not None:
+        point = override.values["point"]
+        spatial = [Atom(
+            instance("goal_position", target=point, tolerance=override.values["tolerance"],
+                     subject=goal.subject),
+            override.text or f"{goal.subject.replace('_', ' ')} at "
+            f"({', '.join(f'{x:g}' for x in point)}) m",
+        )]
+    atoms = spatial + list(goal.conditions)
+    channels = _Channels()
+    goal_phi = _conj([signal(channels.name(a.instance)) >= 0 for a in atoms])
+
+    window = _window(rs, by_kind, dt)
+    lo, hi, h = window.lo, window.hi, window.hold
+    end = hi + h
+    anchor = window.anchor
+    clauses: list[Clause] = []
+    goal_words = rs.description
+    timing = [c for c in rs.constraints if c.kind in ("time_window", "deadline", "not_before",
+                                                        "hold_for")]
+    if timing:
+        goal_words += " (" + "; ".join(_timing_words(c) for c in timing) + ")"
+    timing_source = timing[0].path if len(timing) == 1 else rs.path
+    if skill.maintain:
+        goal_formula: Formula = Always(goal_phi, 0, hi)
+    elif window.empty:
+        goal_formula = Not(TRUE)
+    else:
+        inner = Always(goal_phi, 0, h) if h else goal_phi
+        goal_formula = Eventually(inner, lo, hi)
+    what = " and ".join(a.words for a in atoms)
+    clock = f"s from {anchor} start"
+    if skill.maintain:
+        reading = f"throughout 0..{window.hi_s:g} {clock}: {what}"
+    elif window.empty:
+        reading = f"impossible: empty window {window.lo_s:g}..{window.hi_s:g} {clock}"
+    else:
+        held = f", then for {h * dt:g} s" if h else ""
+        reading = f"at some time in {window.lo_s:g}..{window.hi_s:g} {clock}{held}: {what}"
+    clauses.append(Clause("goal", goal_formula, anchor, timing_source if timing else rs.path,
+                          goal_words, "skill", reading))
+    for c in by_kind.get("not_before", []):
+        if lo > 0 and not window.empty:
+            clauses.append(Clause("not_before", Always(Not(goal_phi), 0, lo - 1), anchor, c.path,
+                                  c.text or f"not before {c.values['after']:g} s", c.scope,
+                                  f"never before {window.lo_s:g} {clock}: {what}"))
+    span = max(end, 0)
+    for a in goal.guards:
+        clauses.append(Clause("guard", Always(signal(channels.name(a.instance)) >= 0, 0, span),
+                              anchor, rs.path, a.words, "skill",
+                              f"throughout 0..{span * dt:g} {clock}: {a.words}"))
+    own = set(skill.entity_params(params))
+    for c in rs.constraints:
+        phi = _constraint_formula(c, channels, scene, own)
+        if phi is not None:
+            clauses.append(Clause(c.kind, Always(phi, 0, span), anchor, c.path,
+                                  c.text or _constraint_words(c, scene, own), c.scope,
+                                  f"throughout 0..{span * dt:g} {clock}: "
+                                  f"{_constraint_words(c, scene, own)}"))
+    return PlanSubtask(
+        index=rs.index, skill=skill.name, description=rs.description, executor=rs.executor,
+        params=params, window=window, clauses=tuple(clauses), channels=channels.items,
+        motion=_motion(rs, goal, override, scene), source=rs.path, dt=dt,
+    )
+
+
+def _window(rs: ResolvedSubtask, by_kind: dict[str, list[ResolvedConstraint]], dt: float) -> Window:
+    skill = rs.skill
+    hold_c = by_kind.get("hold_for")
+    hold_s = hold_c[0].values["duration"] if hold_c else skill.hold
+    if skill.maintain:
+        d = rs.params["duration"]
+        return Window(0, _steps(d, dt), SUBTASK, 0.0, d, 0)
+    los: list[float] = []
+    his: list[float] = []
+    anchor = SUBTASK
+    for kind in ("time_window", "deadline", "not_before"):
+        for c in by_kind.get(kind, []):
+            anchor = c.anchor or anchor
+            if kind == "time_window":
+                los.append(c.values["start"])
+                his.append(c.values["end"])
+            elif kind == "deadline":
+                his.append(c.values["by"])
+            else:
+                los.append(c.values["after"])
+    lo_s = max(los) if los else 0.0
+    hi_s = min(his) if his else lo_s + skill.duration
+    return Window(_steps(lo_s, dt), _steps(hi_s, dt), anchor, lo_s, hi_s, _steps(hold_s, dt))
+
+
+def _safe_entities(c: ResolvedConstraint, scene: Scene, own: set[str]) -> tuple[str, ...]:
+    pool = c.entities or tuple(
+        e.name for e in scene.entities if e.role in (Role.SUPPORT, Role.MANIPULATED)
+    )
+    return tuple(n for n in pool if n not in own)
+
+
+def _constraint_formula(c: ResolvedConstraint, channels: _Channels, scene: Scene,
+                        own: set[str]) -> Formula | None:
+    if c.kind == "avoid":
+        return _conj([
+            signal(channels.name(instance("avoid", obstacle=e, margin=c.values["margin"]))) >= 0
+            for e in c.entities
+        ])
+    if c.kind == "safe_height":
+        ents = _safe_entities(c, scene, own)
+        if not ents:
+            return None
+        inst = instance("safe_end_effector", entities=ents, clearance=c.values["clearance"])
+        return signal(channels.name(inst)) >= 0
+    if c.kind == "speed_limit":
+        return signal(channels.name(instance("speed_below", limit=c.values["max_speed"]))) >= 0
+    return None  # timing and goal_position shape the goal clause instead
+
+
+def _timing_words(c: ResolvedConstraint) -> str:
+    if c.text:
+        return c.text
+    v = c.values
+    clock = "task" if c.anchor == "task" else "subtask"
+    return {
+        "time_window": lambda: f"between {v['start']:g} and {v['end']:g} s from {clock} start",
+        "deadline": lambda: f"by {v['by']:g} s from {clock} start",
+        "not_before": lambda: f"not before {v['after']:g} s from {clock} start",
+        "hold_for": lambda: f"held for {v['duration']:g} s",
+    }[c.kind]()
+
+
+def _constraint_words(c: ResolvedConstraint, scene: Scene, own: set[str]) -> str:
+    v = c.values
+    if c.kind == "avoid":
+        return f"avoid {', '.join(c.entities)} by {v['margin']:g} m"
+    if c.kind == "safe_height":
+        return f"keep {v['clearance']:g} m above {', '.join(_safe_entities(c, scene, own))}"
+    return f"speed at most {v['max_speed']:g} m/s"
+
+
+def _motion(rs: ResolvedSubtask, goal: SkillGoal, override: ResolvedConstraint | None,
+            scene: Scene) -> Motion | None:
+    target = rs.skill.target(rs.params, scene)
+    if override is not None:
+        point = tuple(override.values["point"])
+        moves = None if goal.subject == END_EFFECTOR else goal.subject
+        planar = target.planar if target is not None else False
+        return Motion(None, (0.0, 0.0, 0.0), point, planar, moves, _radius(moves, scene))
+    if target is None:
+        return None
+    return Motion(target.reference, tuple(target.offset), tuple(target.point), target.planar,
+                  target.moves, _radius(target.moves, scene))
+
+
+def _radius(moves: str | None, scene: Scene) -> float:
+    return scene.platform.ee_radius if moves is None else scene.get(moves).geometry.radius

@@ -1,0 +1,161 @@
+"""Consistency checks: each deterministic check on a plan that trips it, and the hook."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+from pathlib import Path
+
+from stepstl.compiler import Clause, Plan, check_consistency, compile_plan
+from stepstl.skills import default_catalog
+from stepstl.spec import Issue
+from stepstl.stl import F, G, signal
+from stepstl.world import tabletop_scene
+
+SCENE = tabletop_scene()
+CATALOG = default_catalog()
+SPECS = Path(__file__).parent / "golden" / "specs"
+
+
+def load(name: str) -> dict:
+    return copy.deepcopy(json.loads((SPECS / name).read_text()))
+
+
+def issues_of(data: dict) -> list[Issue]:
+    return check_consistency(compile_plan(data, CATALOG, SCENE), SCENE)
+
+
+def test_empty_window_from_local_and_global_timing() -> None:
+    data = load("10_no_sooner_no_later.json")
+    data["subtasks"][1]["constraints"] = [{"kind": "not_before", "after": 9}]
+    data["constraints"] = [{"kind": "deadline", "by": 6}]
+    plan = compile_plan(data, CATALOG, SCENE)
+    assert str(plan.subtasks[1].clauses[0].formula) == "!(true)"
+    found = [i for i in check_consistency(plan, SCENE) if i.code == "empty_window"]
+    assert [(i.path, i.message) for i in found] == [(
+        "$.subtasks[1].constraints",
+        "subtask 1 (place) has an empty time window [9, 6] s",
+    )]
+
+
+def test_window_ends_before_earlier_subtasks_can_finish() -> None:
+    data = load("01_red_cube_left_of_mug.json")
+    data["subtasks"][1]["constraints"][0].update(start=0.5, end=1.5)
+    issues = issues_of(data)
+    assert [i.code for i in issues] == ["window_too_early"]
+    assert issues[0].message.startswith(
+        "subtask 1 (place) must finish by 1.5 s after the task start, but cannot finish before "
+        "2.5")
+    assert "earlier subtasks take at least 1.3" in issues[0].message
+
+
+def test_speed_limit_makes_a_subtask_window_too_short() -> None:
+    data = load("03_move_to_point_slowly.json")
+    data["subtasks"][0]["constraints"][0].update(by=2, anchor="subtask")
+    issues = issues_of(data)
+    assert [i.code for i in issues] == ["window_too_early"]
+    assert issues[0].message == (
+        "subtask 0 (move_to) must finish 2 s after it starts, but needs at least 2.06 s "
+        "(0.206 m at 0.1 m/s)")
+
+
+def test_goal_inside_keepout() -> None:
+    data = load("01_red_cube_left_of_mug.json")
+    data["subtasks"][1]["params"] = {"object": "red_cube", "reference": "stove",
+                                     "offset": [0.05, 0, 0]}
+    issues = issues_of(data)
+    assert [i.code for i in issues] == ["goal_in_keepout"]
+    assert issues[0].message == (
+        "subtask 1 (place) targets (0.010, 0.470), 0.050 m from stove, inside the region it "
+        "must avoid (avoid.stove)")
+    assert issues[0].expected == "a target at least 0.135 m from stove in the table plane"
+
+
+def test_contradiction_on_one_signal() -> None:
+    plan = compile_plan(load("03_move_to_point_slowly.json"), CATALOG, SCENE)
+    sub = plan.subtasks[0]
+    extra = (
+        Clause("llm", G(signal("height") >= 0.3, 0, 100), "subtask", "$.llm[0]", "stay high", "local"),
+        Clause("llm", F(signal("height") <= 0.1, 20, 50), "subtask", "$.llm[1]", "dip low", "local"),
+    )
+    bad = dataclasses.replace(plan, subtasks=(dataclasses.replace(sub, clauses=sub.clauses + extra),))
+    issues = check_consistency(bad, SCENE)
+    assert [(i.code, i.path) for i in issues] == [("contradiction", "$.llm[1]")]
+    assert issues[0].message == (
+        "subtask 0: G[0,100](height >= 0.3) and F[20,50](height <= 0.1) cannot both hold: height "
+        "must be >= 0.3 and <= 0.1 in the same time")
+    # Disjoint windows do not clash.
+    apart = (extra[0], dataclasses.replace(extra[1], formula=F(signal("height") <= 0.1, 150, 200)))
+    ok = dataclasses.replace(plan, subtasks=(dataclasses.replace(sub, clauses=sub.clauses + apart),))
+    assert check_consistency(ok, SCENE) == []
+
+
+def test_released_and_holding_are_one_signal() -> None:
+    plan = compile_plan(load("05_push_cube_into_tray.json"), CATALOG, SCENE)
+    sub = plan.subtasks[0]
+    from stepstl.predicates import instance
+
+    grab = Clause("llm", F(signal("holding.blue_cube") >= 0.005, 0, 100), "subtask", "$.llm[0]",
+                  "grab it", "local")
+    channels = dict(sub.channels, **{"holding.blue_cube": instance("holding", object="blue_cube")})
+    bad = dataclasses.replace(sub, clauses=sub.clauses + (grab,), channels=channels)
+    issues = check_consistency(dataclasses.replace(plan, subtasks=(bad,)), SCENE)
+    assert [i.code for i in issues] == ["contradiction"]
+    assert "G[0,500](released.blue_cube >= 0) and F[0,100](holding.blue_cube >= 0.005)" in issues[0].message
+
+
+def test_stale_coordinates_of_a_moved_object() -> None:
+    cube = SCENE.get("red_cube").position
+    data = load("07_place_mug_on_plate_then_tray.json")
+    data["subtasks"] = [
+        {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick the red cube"},
+        {"skill": "place", "params": {"object": "red_cube", "reference": "plate"},
+         "description": "put it on the plate"},
+        {"skill": "move_to", "params": {"point": [cube[0], cube[1], 0.1]},
+         "description": "go above the red cube"},
+    ]
+    issues = issues_of(data)
+    assert [i.code for i in issues] == ["stale_reference"]
+    assert issues[0].message == (
+        "subtask 2 (move_to) targets (-0.180, 0.380), where 'red_cube' was before subtask 1 "
+        "moved it")
+
+
+def test_pick_and_place_preconditions() -> None:
+    data = load("07_place_mug_on_plate_then_tray.json")
+    data["subtasks"] = [
+        {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick the red cube"},
+        {"skill": "pick", "params": {"object": "blue_cube"}, "description": "pick the blue cube"},
+        {"skill": "place", "params": {"object": "green_cube", "reference": "plate"},
+         "description": "put the green cube on the plate"},
+    ]
+    issues = issues_of(data)
+    assert [i.code for i in issues] == ["hand_full", "not_held"]
+    assert issues[0].message == "subtask 1 picks 'blue_cube' while 'red_cube' is still held"
+    assert issues[1].message == (
+        "subtask 2 places 'green_cube', which no earlier subtask picked up ('blue_cube' is held)")
+
+
+def test_reference_in_the_gripper() -> None:
+    data = load("07_place_mug_on_plate_then_tray.json")
+    data["subtasks"] = [
+        {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick the red cube"},
+        {"skill": "hover", "params": {"target": "red_cube"}, "description": "hover over it"},
+    ]
+    issues = issues_of(data)
+    assert [i.code for i in issues] == ["reference_held"]
+
+
+def test_extra_check_hook_runs_after_builtins() -> None:
+    plan = compile_plan(load("06_wait_then_go_home.json"), CATALOG, SCENE)
+    seen: list[Plan] = []
+
+    def reviewer(p: Plan, scene) -> list[Issue]:
+        seen.append(p)
+        return [Issue("$.subtasks[0]", "llm_review", "waiting is pointless", "a useful step",
+                      "wait", "drop it")]
+
+    issues = check_consistency(plan, SCENE, extra_checks=[reviewer])
+    assert seen == [plan]
+    assert [i.code for i in issues] == ["llm_review"]
