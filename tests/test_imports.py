@@ -29,11 +29,14 @@ def rel(path: Path) -> str:
 # heavy or rim dependencies -> where they may be imported (path prefixes under src/stepstl)
 ALLOWED = {
     "mujoco": ("sim/",),
-    "torch": ("stl/smooth.py", "predicates/", "control/", "compiler/", "planner/", "runtime/",
-              "eval/"),
+    "torch": ("stl/smooth.py", "predicates/_xp.py", "control/", "planner/", "runtime/", "eval/"),
     "openai": ("planner/llm/",),
     "gymnasium": ("sim/",),
 }
+
+# DESIGN.md's package order: a package imports only packages listed before it.
+ORDER = ("stl", "world", "predicates", "skills", "spec", "compiler", "planner", "control",
+         "runtime", "perception", "sim", "eval", "cli")
 
 
 @pytest.mark.parametrize("path", MODULES, ids=rel)
@@ -44,11 +47,15 @@ def test_heavy_dependencies_stay_where_they_belong(path):
             assert rel(path).startswith(ALLOWED[root]), f"{rel(path)} imports {name}"
 
 
-@pytest.mark.parametrize("path", sorted((SRC / "stl").rglob("*.py")), ids=rel)
-def test_stl_core_knows_nothing_of_robots(path):
+@pytest.mark.parametrize("path", [p for p in MODULES if "/" in rel(p)], ids=rel)
+def test_imports_point_down_the_package_order(path):
+    package = rel(path).split("/")[0]
+    assert package in ORDER, f"add the new package {package!r} to ORDER (and DESIGN.md)"
     for name in imports_of(path):
-        if name.startswith("stepstl."):
-            assert name.startswith(("stepstl.stl", "stepstl.errors")), f"{rel(path)} imports {name}"
+        parts = name.split(".")
+        if parts[0] != "stepstl" or len(parts) < 2 or parts[1] in ("errors", package):
+            continue
+        assert parts[1] in ORDER[: ORDER.index(package)], f"{rel(path)} imports {name}"
 
 
 @pytest.mark.parametrize("path", MODULES, ids=rel)
@@ -62,7 +69,8 @@ def test_core_never_imports_the_simulator(path):
 def test_importing_the_package_loads_nothing_heavy():
     code = (
         "import sys, stepstl, stepstl.stl, stepstl.stl.robustness, stepstl.stl.monitor, "
-        "stepstl.cli; heavy = [m for m in ('torch', 'mujoco', 'openai', 'scipy') if m in sys.modules]; "
+        "stepstl.world, stepstl.predicates, stepstl.skills, stepstl.spec, stepstl.compiler, "
+        "stepstl.cli, stepstl.cli.monitor, stepstl.cli.spec; heavy = [m for m in ('torch', 'mujoco', 'openai', 'scipy') if m in sys.modules]; "
         "print(','.join(heavy))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
