@@ -96,7 +96,7 @@ def backproject(frame: RGBDFrame, mask: np.ndarray | None = None) -> np.ndarray:
 
 
 def backproject_pixel(frame: RGBDFrame, u: float, v: float, z: float) -> np.ndarray:
-    """World point (3,) of pixel coordinates ``(u, v)`` (column, row; centres at +0.5) at depth z."""
+    """World point (3,) of pixel ``(u, v)`` (column, row; centres at +0.5) at planar depth z."""
     k = frame.intrinsics
     cam = np.array([(u - k[0, 2]) * z / k[0, 0], (v - k[1, 2]) * z / k[1, 1], z])
     t = frame.extrinsics

@@ -5,12 +5,16 @@ The estimator works on the visible top surface, which a camera above the table a
 1. ``z_top`` is a high percentile of the points' heights (robust to a few stray pixels);
 2. the *top-surface points* are those within ``top_band`` of ``z_top`` - the top face of a
    cube, the rim of a mug or bowl, the face of a plate;
-3. the centre in the table plane is their mean (a face or a rim is symmetric about the
-   centre, unlike the side walls a perspective camera also sees);
+3. the centre in the table plane is the middle of their extent along the object's axes (a
+   face or a rim is symmetric about the centre, unlike the side walls a perspective camera
+   also sees; the extent, unlike the mean, does not shift when a thin rim gains or loses a
+   row of pixels on one side);
 4. the centre height is ``z_top - h / 2`` with ``h`` the known height when the labeler gives a
    geometry, else the object is taken to stand on the table (``(z_top + table) / 2``);
-5. the yaw of a box comes from the 4-fold (square) or 2-fold (rectangle) angular moment of the
-   top-surface points; round objects get yaw 0;
+5. the yaw of a box comes from the 4-fold angular moment of the top face (square) or the
+   2-fold moment of all its points (rectangle); a round object's yaw points at whatever sticks
+   out beyond its radius
+   (a mug's handle, at +x in the mug's frame), or is 0 when nothing does;
 6. without a known geometry the footprint radius is the 95th percentile of the points'
    distances from the centre.
 """
@@ -34,11 +38,14 @@ class EstimatorConfig:
         top_percentile: percentile of point heights taken as the top (0-100).
         top_band: thickness of the top-surface band (m).
         min_points: fewer valid points than this is an error.
+        protrusion_ratio: points of a round object farther than this times its radius from
+            the centre count as a protrusion (a handle) that gives the yaw.
     """
 
     top_percentile: float = 97.0
     top_band: float = 0.006
     min_points: int = 5
+    protrusion_ratio: float = 1.2
 
 
 def _box_yaw(xy: np.ndarray, hx: float, hy: float) -> float:
@@ -52,6 +59,18 @@ def _box_yaw(xy: np.ndarray, hx: float, hy: float) -> float:
     c = np.sum(r2 * np.exp(2j * ang))  # principal axis of the face
     yaw = float(np.angle(c) / 2.0)
     return yaw if hx > hy else yaw + math.pi / 2
+
+
+def _protrusion_yaw(points: np.ndarray, centre_xy: np.ndarray, radius: float,
+                    cfg: EstimatorConfig) -> float:
+    """Direction of what sticks out of a round object (a mug's handle), or 0 if nothing does."""
+    off = points[:, :2] - centre_xy
+    d = np.linalg.norm(off, axis=1)
+    out = off[d > radius * cfg.protrusion_ratio]
+    if len(out) < cfg.min_points:
+        return 0.0
+    m = out.mean(axis=0)
+    return float(math.atan2(m[1], m[0]))
 
 
 def wrap_yaw(yaw: float, period: float = 2 * math.pi) -> float:
@@ -84,12 +103,22 @@ def estimate_pose(points: np.ndarray, geometry: Geometry | None, table_height: f
                               f"{cfg.min_points} (is it occluded or outside the view?)")
     z_top = float(np.percentile(p[:, 2], cfg.top_percentile))
     top = p[p[:, 2] >= z_top - cfg.top_band]
-    centre_xy = top[:, :2].mean(axis=0)
+    centre_xy = 0.5 * (top[:, :2].min(axis=0) + top[:, :2].max(axis=0))
     yaw = 0.0
     if geometry is not None:
         z = z_top - 0.5 * geometry.height
         if geometry.shape == "box":
-            yaw = _box_yaw(top[:, :2] - centre_xy, geometry.size[0], geometry.size[1])
+            hx, hy = geometry.size[0], geometry.size[1]
+            # A square's yaw comes from its top face; a rectangle's principal axis from the
+            # whole silhouette, which stays filled when a thin rim breaks up into pixels.
+            face = top if abs(hx - hy) <= 0.1 * max(hx, hy) else p
+            yaw = _box_yaw(face[:, :2] - face[:, :2].mean(axis=0), hx, hy)
+            c, s = math.cos(yaw), math.sin(yaw)
+            rot = np.array([[c, -s], [s, c]])
+            local = top[:, :2] @ rot  # coordinates along the box's own axes
+            centre_xy = rot @ (0.5 * (local.min(axis=0) + local.max(axis=0)))
+        elif geometry.shape == "cylinder":
+            yaw = _protrusion_yaw(p, centre_xy, geometry.radius, cfg)
         out_geom = geometry
     else:
         z = 0.5 * (z_top + table_height)

@@ -138,35 +138,65 @@ REFERENCE_COLORS: dict[str, tuple[int, int, int]] = {
 }
 
 
-def color_name(rgb: np.ndarray, mask: np.ndarray | None = None,
-               palette: Mapping[str, tuple[int, int, int]] = REFERENCE_COLORS) -> str:
-    """Name the dominant colour of the masked pixels by nearest chromaticity.
+def _hsv(rgb: np.ndarray) -> np.ndarray:
+    """Hue (degrees), saturation and value in [0, 1] of pixels (M, 3) in 0-255."""
+    a = np.asarray(rgb, dtype=float) / 255.0
+    mx, mn = a.max(axis=1), a.min(axis=1)
+    delta = mx - mn
+    safe = np.where(delta > 1e-9, delta, 1.0)
+    r, g, b = a[:, 0], a[:, 1], a[:, 2]
+    hue = np.where(mx == r, ((g - b) / safe) % 6.0,
+                   np.where(mx == g, (b - r) / safe + 2.0, (r - g) / safe + 4.0)) * 60.0
+    hue = np.where(delta > 1e-9, hue, 0.0)
+    sat = np.where(mx > 1e-9, delta / np.where(mx > 1e-9, mx, 1.0), 0.0)
+    return np.stack([hue, sat, mx], axis=1)
 
-    Shading scales brightness, so pixels are compared after normalising by their intensity
-    (chromaticity), with intensity kept as a weaker third cue to tell white, grey and black.
+
+def color_name(rgb: np.ndarray, mask: np.ndarray | None = None,
+               palette: Mapping[str, tuple[int, int, int]] = REFERENCE_COLORS,
+               min_saturation: float = 0.22) -> str:
+    """Name the dominant colour of the masked pixels by majority vote in HSV.
+
+    Only the brighter half of the pixels vote (faces turned away from the light read too
+    dark). Lighting changes brightness and washes out saturation but hardly moves the hue, so a
+    saturated pixel votes for the palette colour of nearest hue (with saturation and value as
+    weaker cues, which split red from pink and orange from brown); a pixel with saturation
+    below ``min_saturation`` votes among the achromatic colours (white, grey, black) by value.
 
     Args:
         rgb: image, shape (H, W, 3) uint8, or pixels (M, 3).
         mask: boolean mask (H, W) selecting the pixels; ``None`` uses all.
-        palette: names and reference colours.
+        palette: names and reference colours (sRGB 0-255).
+        min_saturation: below this a pixel counts as achromatic.
 
     Returns:
-        The palette name with the most votes among the pixels.
+        The palette name with the most votes.
+
+    White, grey and black differ only in brightness, so telling them apart needs faces lit
+    about as well as the reference colours (a camera above the table); chromatic colours are
+    named reliably from any view.
+
+    Raises:
+        PerceptionError: no pixels selected.
     """
     px = np.asarray(rgb, dtype=float)
     px = px[np.asarray(mask, bool)] if mask is not None else px.reshape(-1, 3)
     if px.size == 0:
         raise PerceptionError("color_name got no pixels; the mask is empty")
     names = list(palette)
-    ref = np.array([palette[n] for n in names], dtype=float)
-
-    def feats(a: np.ndarray) -> np.ndarray:
-        s = a.sum(axis=1, keepdims=True) + 1e-6
-        return np.concatenate([a / s, 0.35 * s / 765.0], axis=1)
-
-    f_px, f_ref = feats(px), feats(ref)
-    # Shadows darken white towards grey; weigh the brightest half of the pixels only.
-    bright = px.sum(axis=1) >= np.median(px.sum(axis=1))
-    d = ((f_px[bright, None, :] - f_ref[None, :, :]) ** 2).sum(axis=2)
+    ref = _hsv(np.array([palette[n] for n in names], dtype=float))
+    chromatic_ref = ref[:, 1] >= min_saturation
+    f = _hsv(px)
+    f = f[f[:, 2] >= np.median(f[:, 2])]  # the lit half: faces turned away read too dark
+    dh = np.abs(f[:, None, 0] - ref[None, :, 0])
+    dh = np.minimum(dh, 360.0 - dh) / 30.0
+    ds = f[:, None, 1] - ref[None, :, 1]
+    dv = f[:, None, 2] - ref[None, :, 2]
+    d_chroma = dh**2 + 3.0 * ds**2 + 0.5 * dv**2
+    d_achroma = 4.0 * dv**2 + ds**2
+    pixel_chromatic = f[:, 1] >= min_saturation
+    d = np.where(pixel_chromatic[:, None],
+                 np.where(chromatic_ref[None, :], d_chroma, np.inf),
+                 np.where(chromatic_ref[None, :], np.inf, d_achroma))
     votes = np.bincount(d.argmin(axis=1), minlength=len(names))
     return names[int(votes.argmax())]

@@ -66,7 +66,8 @@ class ModelIndex:
 
 def index_model(model, scenario: ScenarioConfig) -> ModelIndex:
     """Look up the ids the environment needs in ``model`` (built from ``scenario``)."""
-    jid = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in ARM_JOINTS + FINGER_JOINTS}
+    jid = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n)
+           for n in ARM_JOINTS + FINGER_JOINTS}
     names = tuple(o.name for o in scenario.objects)
     bodies = {n: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in names}
     qpos, dof = {}, {}

@@ -32,6 +32,12 @@ class ControllerConfig:
         iterations: IK iterations per control period.
         max_joint_step: largest joint change per IK iteration (rad).
         rotation_weight: weight of the orientation error against the position error (m/rad).
+        mode: ``"ik"`` (joint targets for the position servos, the default) or ``"osc"``
+            (operational-space control: the servos become torque motors and a task-space
+            impedance is computed at every physics step).
+        osc_kp_pos: OSC translational stiffness (N/m per unit task inertia, i.e. 1/s^2).
+        osc_kp_rot: OSC rotational stiffness (1/s^2).
+        osc_damping_ratio: OSC damping ratio.
     """
 
     max_speed: float = 0.3
@@ -40,6 +46,22 @@ class ControllerConfig:
     iterations: int = 4
     max_joint_step: float = 0.2
     rotation_weight: float = 0.3
+    mode: str = "ik"
+    osc_kp_pos: float = 900.0
+    osc_kp_rot: float = 400.0
+    osc_damping_ratio: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("ik", "osc"):
+            raise SimError(f"ControllerConfig.mode must be 'ik' or 'osc', got {self.mode!r}")
+        for name in ("max_speed", "max_yaw_rate", "damping", "max_joint_step",
+                     "rotation_weight", "osc_kp_pos", "osc_kp_rot", "osc_damping_ratio"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise SimError(f"ControllerConfig.{name} must be a positive number, got {value!r}")
+        if not (isinstance(self.iterations, int) and self.iterations >= 1):
+            raise SimError(f"ControllerConfig.iterations must be an integer >= 1, "
+                           f"got {self.iterations!r}")
 
 
 def yaw_matrix(yaw: float) -> np.ndarray:
@@ -76,6 +98,7 @@ class CartesianController:
         self._jacp = np.zeros((3, model.nv))
         self._jacr = np.zeros((3, model.nv))
         self.q_target = HOME_GUESS.copy()
+        self._mass: np.ndarray | None = None
         self.ref_pos = np.zeros(3)
         self.ref_yaw = 0.0
 
@@ -108,15 +131,17 @@ class CartesianController:
         for _ in range(cfg.iterations if iterations is None else iterations):
             p, r = self.forward(q)
             ep = pos - p
-            er = 0.5 * (np.cross(r[:, 0], rdes[:, 0]) + np.cross(r[:, 1], rdes[:, 1])
-                        + np.cross(r[:, 2], rdes[:, 2]))
+            # 0.5 * sum_i r_i x rdes_i, written as the vee of the skew part of Rdes R^T.
+            a = rdes @ r.T
+            er = 0.5 * np.array([a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]])
             e = np.concatenate([ep, cfg.rotation_weight * er])
             err_norm = float(np.linalg.norm(e))
             if err_norm < tol:
                 break
             mujoco.mj_comPos(self.model, self._kin)
             mujoco.mj_jacSite(self.model, self._kin, self._jacp, self._jacr, self.index.tcp_site)
-            jac = np.vstack([self._jacp[:, self._dof], cfg.rotation_weight * self._jacr[:, self._dof]])
+            jac = np.vstack([self._jacp[:, self._dof],
+                             cfg.rotation_weight * self._jacr[:, self._dof]])
             dq = jac.T @ np.linalg.solve(jac @ jac.T + lam2 * np.eye(6), e)
             step = np.max(np.abs(dq))
             if step > cfg.max_joint_step:
@@ -163,5 +188,40 @@ class CartesianController:
         dyaw = (target_yaw - self.ref_yaw + math.pi) % (2 * math.pi) - math.pi
         dyaw = max(-cfg.max_yaw_rate * dt, min(cfg.max_yaw_rate * dt, dyaw))
         self.ref_yaw = self.ref_yaw + dyaw
-        self.q_target, _ = self.solve(self.ref_pos, self.ref_yaw, self.q_target)
+        if cfg.mode == "ik":
+            self.q_target, _ = self.solve(self.ref_pos, self.ref_yaw, self.q_target)
         return self.q_target
+
+    def osc_torques(self, data) -> np.ndarray:
+        """Operational-space joint torques that pull the tcp toward the reference pose.
+
+        ``tau = J^T Lambda (Kp e - Kd J qdot)`` with the task-space inertia
+        ``Lambda = (J M^-1 J^T)^-1`` of the arm (damped), the 6-D pose error ``e`` (position,
+        and orientation toward tool-down at the reference yaw) and critical damping. Gravity is
+        compensated by the bodies' ``gravcomp``. Call once per physics step.
+
+        Args:
+            data: the simulation's ``MjData`` (positions and kinematics current).
+
+        Returns:
+            Joint torques for the six arm motors, shape (6,).
+        """
+        cfg = self.config
+        m, s = self.model, self.index.tcp_site
+        mujoco.mj_jacSite(m, data, self._jacp, self._jacr, s)
+        jac = np.vstack([self._jacp[:, self._dof], self._jacr[:, self._dof]])
+        if self._mass is None or self._mass.shape[0] != m.nv:
+            self._mass = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, data, self._mass)
+        mass = self._mass[np.ix_(self._dof, self._dof)]
+        lam_inv = jac @ np.linalg.solve(mass, jac.T)
+        lam = np.linalg.inv(lam_inv + 1e-6 * np.eye(6))
+        p = data.site_xpos[s]
+        r = data.site_xmat[s].reshape(3, 3)
+        a = yaw_matrix(self.ref_yaw) @ r.T
+        er = 0.5 * np.array([a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]])
+        v = jac @ data.qvel[self._dof]
+        kp = np.array([cfg.osc_kp_pos] * 3 + [cfg.osc_kp_rot] * 3)
+        kd = 2.0 * cfg.osc_damping_ratio * np.sqrt(kp)
+        acc = kp * np.concatenate([self.ref_pos - p, er]) - kd * v
+        return jac.T @ (lam @ acc)

@@ -12,7 +12,8 @@ the commanded jaw opening, reached with a force-limited servo (an object in the 
 
 Observation (a dict; ``N`` objects in scenario order):
 
-- ``ee_pos`` (3,), ``ee_yaw`` (1,), ``ee_vel`` (3,) m/s, ``ee_yaw_rate`` (1,), ``gripper_width`` (1,)
+- ``ee_pos`` (3,), ``ee_yaw`` (1,), ``ee_vel`` (3,) m/s, ``ee_yaw_rate`` (1,),
+  ``gripper_width`` (1,)
 - ``object_pos`` (N, 3), ``object_yaw`` (N,), ``object_quat`` (N, 4) (w, x, y, z)
 - ``contact_robot`` (N,) int8 - the object touches any robot geom;
   ``grasped`` (N,) int8 - the object touches both finger pads
@@ -28,7 +29,7 @@ import logging
 import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -44,6 +45,7 @@ gym = require_package("gymnasium", extra="sim", purpose="the tabletop Gymnasium 
 log = logging.getLogger(__name__)
 
 GRIPPER_OPEN = 0.084  #: widest jaw opening (m)
+_PALM_RADIUS = 0.062  # half-diagonal of the palm box (0.058 x 0.022 m half-extents)
 _CONTROL_MODES = ("position", "velocity")
 _CAMERAS = ("front", "top", "wrist")
 
@@ -65,6 +67,7 @@ class EnvConfig:
         image_size: ``(width, height)`` of rendered images.
         depth: also render depth for those cameras.
         segmentation: also render segmentation for those cameras.
+        shadows: render shadows in observation images (slower; videos always have them).
     """
 
     scenario: str = "tabletop"
@@ -79,6 +82,7 @@ class EnvConfig:
     image_size: tuple[int, int] = (128, 128)
     depth: bool = False
     segmentation: bool = False
+    shadows: bool = False
 
     def __post_init__(self) -> None:
         if self.control not in _CONTROL_MODES:
@@ -92,7 +96,8 @@ class EnvConfig:
         if bad:
             raise SimError(f"unknown camera(s) {bad}; expected some of {one_of(_CAMERAS)}")
         if len(self.image_size) != 2 or min(self.image_size) < 8:
-            raise SimError(f"EnvConfig.image_size must be (width, height) >= 8, got {self.image_size}")
+            raise SimError(f"EnvConfig.image_size must be (width, height) >= 8, "
+                           f"got {self.image_size}")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> EnvConfig:
@@ -127,7 +132,7 @@ class TabletopEnv(gym.Env):
     observations.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, config: EnvConfig | None = None, *, scenario: ScenarioConfig | None = None,
                  render_mode: str | None = None) -> None:
@@ -140,11 +145,22 @@ class TabletopEnv(gym.Env):
         self.data = mujoco.MjData(self.model)
         self.index = index_model(self.model, self.scenario)
         self.controller = CartesianController(self.model, self.index, self.config.controller)
-        self.n_substeps = int(round(self.config.dt / self.model.opt.timestep))
-        self._renderer: CameraRenderer | None = None
-        self._video_renderer: CameraRenderer | None = None
+        self.n_substeps = round(self.config.dt / self.model.opt.timestep)
+        if self.config.controller.mode == "osc":
+            # Turn the six position servos into torque motors (force = ctrl, same limits).
+            self.model.actuator_gainprm[:6, :] = 0.0
+            self.model.actuator_gainprm[:6, 0] = 1.0
+            self.model.actuator_biasprm[:6, :] = 0.0
+        self._renderers: dict[tuple[int, int, bool], CameraRenderer] = {}
         self._lo = np.array(self.scenario.workspace_lo, float)
         self._hi = np.array(self.scenario.workspace_hi, float)
+        home = np.array(self.config.home_pos, float)
+        if home.shape != (3,) or np.any(home < self._lo) or np.any(home > self._hi):
+            raise SimError(
+                f"home_pos {list(self.config.home_pos)} lies outside the workspace "
+                f"{list(self._lo)}..{list(self._hi)} of scenario {self.scenario.name!r}; move "
+                f"the home pose or widen the scenario's workspace"
+            )
         self._gripper_cmd = GRIPPER_OPEN
         self._t0 = 0.0
         self._steps = 0
@@ -228,11 +244,13 @@ class TabletopEnv(gym.Env):
         q = self.controller.reset(np.array(self.config.home_pos), self.config.home_yaw)
         d.qpos[list(self.index.arm_qpos)] = q
         d.qpos[list(self.index.finger_qpos)] = GRIPPER_OPEN / 2
-        d.ctrl[:6] = q
+        d.ctrl[:6] = q if self.config.controller.mode == "ik" else 0.0
         self._gripper_cmd = GRIPPER_OPEN
         d.ctrl[self.index.gripper_actuator] = GRIPPER_OPEN / 2
         mujoco.mj_forward(m, d)
-        for _ in range(int(round(self.config.settle_time / m.opt.timestep))):
+        for _ in range(round(self.config.settle_time / m.opt.timestep)):
+            if self.config.controller.mode == "osc":
+                d.ctrl[:6] = self.controller.osc_torques(d)
             mujoco.mj_step(m, d)
         self._t0 = float(d.time)
         self._steps = 0
@@ -269,9 +287,13 @@ class TabletopEnv(gym.Env):
         q = ctrl.track(target, yaw, cfg.dt)
         self.set_gripper(float(a[4]))
         d = self.data
-        d.ctrl[:6] = q
-        for _ in range(self.n_substeps):
-            mujoco.mj_step(self.model, d)
+        if cfg.controller.mode == "ik":
+            d.ctrl[:6] = q
+            mujoco.mj_step(self.model, d, nstep=self.n_substeps)
+        else:
+            for _ in range(self.n_substeps):
+                d.ctrl[:6] = ctrl.osc_torques(d)
+                mujoco.mj_step(self.model, d)
         if not np.all(np.isfinite(d.qpos)):
             raise SimError(f"the physics diverged at t={d.time - self._t0:.3f} s (non-finite "
                            f"state); lower the speed limits or report the scenario")
@@ -357,22 +379,122 @@ class TabletopEnv(gym.Env):
                     obs[f"seg_{c}"] = r.segmentation(d, c)
         return obs
 
+    # ------------------------------------------------------------------- world and perception
+    def platform(self):
+        """The :class:`stepstl.world.Platform` of this environment.
+
+        ``ee_radius`` is the palm's half-diagonal (the gripper's footprint in the table plane)
+        and ``gripper_max_width`` the widest jaw opening.
+        """
+        from stepstl.world import Platform
+
+        return Platform(
+            workspace_lo=tuple(self.scenario.workspace_lo),
+            workspace_hi=tuple(self.scenario.workspace_hi),
+            table_height=0.0, dt=self.config.dt, home=tuple(self.config.home_pos),
+            max_speed=self.config.controller.max_speed, ee_radius=_PALM_RADIUS,
+            gripper_max_width=GRIPPER_OPEN,
+        )
+
+    def mask_labels(self) -> dict[int, Any]:
+        """``{object index: MaskLabel}`` from the scenario (names, colours, roles, geometry).
+
+        This is the simulator's labeler table: the object index is the value in the
+        segmentation image.
+        """
+        from stepstl.perception import MaskLabel
+        from stepstl.world import Geometry, Label, Role
+
+        out = {}
+        for i, o in enumerate(self.scenario.objects):
+            shape, size = object_geometry(self.scenario, o.name)
+            out[i] = MaskLabel(name=o.name, label=Label(o.kind, o.color), role=Role(o.role),
+                               geometry=Geometry(shape, size))
+        return out
+
+    def observe(self):
+        """The live :class:`stepstl.world.Scene` (ground-truth poses from the simulator).
+
+        Entities are the scenario's objects in order: name, ``Label(kind, colour)``, role,
+        geometry and the current pose of the bounding-box centre with its yaw.
+        """
+        from stepstl.world import Entity, Pose, Scene
+
+        ents = []
+        for lab in self.mask_labels().values():
+            pos, yaw = self.object_pose(lab.name)
+            ents.append(Entity(name=lab.name, label=lab.label, role=lab.role,
+                               geometry=lab.geometry,
+                               pose=Pose(tuple(float(v) for v in pos), float(yaw))))
+        return Scene(entities=tuple(ents), platform=self.platform())
+
+    def robot_state(self):
+        """The :class:`stepstl.world.RobotState` sample now (``held`` = the grasped object)."""
+        from stepstl.world import RobotState
+
+        s = self.index.tcp_site
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, s, vel, 0)
+        _, grasped = self.contacts()
+        held = [n for n, g in zip(self.index.object_names, grasped) if g]
+        return RobotState(ee_position=self.data.site_xpos[s].copy(), ee_velocity=vel[3:].copy(),
+                          gripper_width=np.array(self.gripper_width()),
+                          held=held[0] if held else None)
+
+    def camera_frame(self, camera: str = "top", size: tuple[int, int] | None = None):
+        """Render an RGB-D frame with segmentation and calibration from ``camera``.
+
+        Args:
+            camera: ``front``, ``top`` or ``wrist``.
+            size: ``(width, height)``; defaults to ``config.image_size``.
+
+        Returns:
+            A :class:`stepstl.perception.RGBDFrame` whose segmentation holds object indices.
+        """
+        from stepstl.perception import RGBDFrame
+
+        if camera not in _CAMERAS:
+            raise SimError(f"unknown camera {camera!r}; expected one of {one_of(_CAMERAS)}")
+        r = self.renderer(size)
+        d = self.data
+        return RGBDFrame(rgb=r.rgb(d, camera), depth=r.depth(d, camera),
+                         intrinsics=r.intrinsics(camera), extrinsics=r.extrinsics(d, camera),
+                         segmentation=r.segmentation(d, camera), camera=camera)
+
+    def perceive(self, camera: str = "top", size: tuple[int, int] | None = (256, 256)):
+        """A :class:`stepstl.world.Scene` from rendered RGB-D + segmentation (not ground truth).
+
+        Runs the real perception pipeline (:func:`stepstl.perception.perceive`) on a frame from
+        ``camera`` with the segmentation channel as segmenter and the model's names as labeler.
+        Objects the camera does not see are missing from the scene.
+        """
+        from stepstl.perception import SegmentationChannelSegmenter, TableLabeler, perceive
+
+        frame = self.camera_frame(camera, size)
+        return perceive(frame, SegmentationChannelSegmenter(), TableLabeler(self.mask_labels()),
+                        self.platform())
+
     # ---------------------------------------------------------------------------- rendering
-    def renderer(self, size: tuple[int, int] | None = None) -> CameraRenderer:
-        """The offscreen renderer at ``size`` (default ``config.image_size``), created lazily."""
+    def renderer(self, size: tuple[int, int] | None = None,
+                 shadows: bool | None = None) -> CameraRenderer:
+        """An offscreen renderer, created lazily and cached.
+
+        Args:
+            size: ``(width, height)``; ``None`` is ``config.image_size`` (the observation
+                renderer).
+            shadows: ``None`` uses ``config.shadows``.
+        """
         w, h = size or self.config.image_size
-        if self._renderer is not None and (self._renderer.width, self._renderer.height) == (w, h):
-            return self._renderer
-        if self._video_renderer is not None and \
-                (self._video_renderer.width, self._video_renderer.height) == (w, h):
-            return self._video_renderer
-        r = CameraRenderer(self.model, w, h, self.index.geom_object, self.index.arm_geoms)
-        if size is None or self._renderer is None:
-            self._renderer = r
-        else:
-            if self._video_renderer is not None:
-                self._video_renderer.close()
-            self._video_renderer = r
+        sh = self.config.shadows if shadows is None else bool(shadows)
+        key = (w, h, sh)
+        r = self._renderers.get(key)
+        if r is None:
+            if len(self._renderers) >= 4:  # keep GL contexts bounded
+                old = next(iter(self._renderers))
+                self._renderers.pop(old).close()
+            r = CameraRenderer(self.model, w, h, self.index.geom_object, self.index.arm_geoms,
+                               shadows=sh)
+            self._renderers[key] = r
         return r
 
     def render(self) -> np.ndarray | None:
@@ -383,10 +505,9 @@ class TabletopEnv(gym.Env):
 
     def close(self) -> None:
         """Release renderers."""
-        for r in (self._renderer, self._video_renderer):
-            if r is not None:
-                r.close()
-        self._renderer = self._video_renderer = None
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
 
 
 def make_env(scenario: str | Path | ScenarioConfig = "tabletop", **overrides: Any) -> TabletopEnv:

@@ -27,6 +27,7 @@ COLORS: dict[str, tuple[float, float, float, float]] = {
     "purple": (0.55, 0.20, 0.75, 1.0),
     "white": (0.95, 0.95, 0.95, 1.0),
     "black": (0.08, 0.08, 0.08, 1.0),
+    "grey": (0.50, 0.50, 0.52, 1.0),
     "gray": (0.50, 0.50, 0.52, 1.0),
     "brown": (0.50, 0.32, 0.18, 1.0),
     "cyan": (0.15, 0.75, 0.80, 1.0),
@@ -56,17 +57,18 @@ class KindInfo:
 
 KINDS: dict[str, KindInfo] = {
     "cube": KindInfo((0.02,), "(half_edge,)", "manipulated", "red", False, "box"),
-    "mug": KindInfo((0.04, 0.045), "(radius, half_height)", "manipulated", "pink", False, "cylinder"),
+    "mug": KindInfo((0.04, 0.045), "(radius, half_height)", "manipulated", "pink", False,
+                    "cylinder"),
     "bowl": KindInfo((0.07, 0.025), "(radius, half_height)", "support", "white", False,
                      "cylinder"),
     "plate": KindInfo((0.09, 0.006), "(radius, half_height)", "support", "white", False,
                       "cylinder"),
-    "tray": KindInfo((0.09, 0.065, 0.012), "(half_x, half_y, half_z)", "goal_region", "gray",
+    "tray": KindInfo((0.09, 0.065, 0.012), "(half_x, half_y, half_z)", "goal_region", "grey",
                      False, "box"),
     "chest": KindInfo((0.09, 0.07, 0.05), "(half_x, half_y, half_z)", "support", "brown", True,
                       "box"),
     "stove": KindInfo((0.05,), "(radius,)", "obstacle", "black", True, "disc"),
-    "obstacle": KindInfo((0.025, 0.025, 0.1), "(half_x, half_y, half_z)", "obstacle", "gray",
+    "obstacle": KindInfo((0.025, 0.025, 0.1), "(half_x, half_y, half_z)", "obstacle", "grey",
                          True, "box"),
 }
 
@@ -160,16 +162,16 @@ def _box_walls(name: str, hx: float, hy: float, hz: float, rgba: str) -> list[st
     wall_hz = hz - t
     z = t
     return [
-        f'<geom name="{name}/floor" type="box" pos="0 0 {-hz + t:.6g}" size="{_f((hx, hy, t))}" '
-        f'rgba="{rgba}"/>',
-        f'<geom name="{name}/wall_px" type="box" pos="{_f((hx - t, 0, z))}" '
-        f'size="{_f((t, hy, wall_hz))}" rgba="{rgba}"/>',
-        f'<geom name="{name}/wall_nx" type="box" pos="{_f((-hx + t, 0, z))}" '
-        f'size="{_f((t, hy, wall_hz))}" rgba="{rgba}"/>',
-        f'<geom name="{name}/wall_py" type="box" pos="{_f((0, hy - t, z))}" '
-        f'size="{_f((hx - 2 * t, t, wall_hz))}" rgba="{rgba}"/>',
-        f'<geom name="{name}/wall_ny" type="box" pos="{_f((0, -hy + t, z))}" '
-        f'size="{_f((hx - 2 * t, t, wall_hz))}" rgba="{rgba}"/>',
+        (f'<geom name="{name}/floor" type="box" pos="0 0 {-hz + t:.6g}" size="{_f((hx, hy, t))}" '
+         f'rgba="{rgba}"/>'),
+        (f'<geom name="{name}/wall_px" type="box" pos="{_f((hx - t, 0, z))}" '
+         f'size="{_f((t, hy, wall_hz))}" rgba="{rgba}"/>'),
+        (f'<geom name="{name}/wall_nx" type="box" pos="{_f((-hx + t, 0, z))}" '
+         f'size="{_f((t, hy, wall_hz))}" rgba="{rgba}"/>'),
+        (f'<geom name="{name}/wall_py" type="box" pos="{_f((0, hy - t, z))}" '
+         f'size="{_f((hx - 2 * t, t, wall_hz))}" rgba="{rgba}"/>'),
+        (f'<geom name="{name}/wall_ny" type="box" pos="{_f((0, -hy + t, z))}" '
+         f'size="{_f((hx - 2 * t, t, wall_hz))}" rgba="{rgba}"/>'),
     ]
 
 
@@ -197,7 +199,9 @@ def object_mjcf(
         The MJCF text of the body.
     """
     if color not in COLORS:
-        raise ScenarioError(f"unknown colour {color!r} for {name!r}; expected one of {one_of(COLORS)}")
+        raise ScenarioError(
+            f"unknown colour {color!r} for {name!r}; expected one of {one_of(COLORS)}"
+        )
     rgba = _f(COLORS[color])
     parts: list[str] = []
     if kind == "cube":
@@ -222,7 +226,8 @@ def object_mjcf(
                      f'size="{_f((r * 0.8, _WALL / 2))}" rgba="{rgba}"/>')
     elif kind == "plate":
         r, hh = size
-        parts.append(f'<geom name="{name}/disc" type="cylinder" size="{_f((r, hh))}" rgba="{rgba}"/>')
+        parts.append(f'<geom name="{name}/disc" type="cylinder" size="{_f((r, hh))}" '
+                     f'rgba="{rgba}"/>')
     elif kind in ("tray", "chest"):
         parts += _box_walls(name, size[0], size[1], size[2], rgba)
     elif kind == "stove":

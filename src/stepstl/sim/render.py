@@ -7,12 +7,25 @@ the row, pixel centres at integer + 0.5; extrinsics are the camera-to-world tran
 
 from __future__ import annotations
 
+import atexit
 import math
+import weakref
 
 import numpy as np
 
 from stepstl.errors import SimError, one_of
 from stepstl.sim._mujoco import mujoco
+
+# Renderers still open at interpreter exit are closed while the GL libraries are alive
+# (PyOpenGL's OSMesa teardown fails noisily once module globals are gone).
+_OPEN: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all() -> None:
+    for r in list(_OPEN):
+        r.close()
+
 
 #: Segmentation value for pixels that show the robot.
 SEG_ROBOT = -2
@@ -29,13 +42,15 @@ class CameraRenderer:
         height: image height in pixels.
         geom_object: per geom, the object index or -1 (see ``ModelIndex.geom_object``).
         robot_geoms: geom ids of the robot (labelled :data:`SEG_ROBOT`).
+        shadows: render shadows (about 3x slower on a CPU rasterizer; on for videos, off for
+            observation images by default). Reflections are always off.
 
     Raises:
         SimError: no OpenGL context could be created (names the ``MUJOCO_GL`` options).
     """
 
     def __init__(self, model, width: int, height: int, geom_object: tuple[int, ...] = (),
-                 robot_geoms: frozenset[int] = frozenset()) -> None:
+                 robot_geoms: frozenset[int] = frozenset(), shadows: bool = False) -> None:
         if width > model.vis.global_.offwidth or height > model.vis.global_.offheight:
             model.vis.global_.offwidth = max(width, model.vis.global_.offwidth)
             model.vis.global_.offheight = max(height, model.vis.global_.offheight)
@@ -58,6 +73,15 @@ class CameraRenderer:
             lut[g] = SEG_ROBOT
         self._seg_lut = lut  # index ngeom maps the "no geom" value -1
         self._mode = "rgb"
+        self.shadows = bool(shadows)
+        self._closed = False
+        _OPEN.add(self)
+
+    def _update(self, data, camera: str) -> None:
+        r = self._renderer
+        r.update_scene(data, self.camera_id(camera))
+        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.shadows
+        r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
 
     def camera_id(self, camera: str) -> int:
         """Id of the named camera, raising :class:`SimError` that lists the cameras."""
@@ -83,22 +107,33 @@ class CameraRenderer:
     def rgb(self, data, camera: str) -> np.ndarray:
         """RGB image, shape (H, W, 3), uint8."""
         self._set_mode("rgb")
-        self._renderer.update_scene(data, self.camera_id(camera))
+        self._update(data, camera)
         return self._renderer.render().copy()
 
     def depth(self, data, camera: str) -> np.ndarray:
-        """Planar depth (distance along the optical axis, m), shape (H, W), float32."""
+        """Planar depth (distance along the optical axis, m), shape (H, W), float32.
+
+        Pixels where no surface was hit (the far clipping plane) are ``inf``.
+        """
         self._set_mode("depth")
-        self._renderer.update_scene(data, self.camera_id(camera))
-        return self._renderer.render().astype(np.float32)
+        self._update(data, camera)
+        depth = self._renderer.render().astype(np.float32)
+        far = float(self.model.vis.map.zfar * self.model.stat.extent)
+        depth[depth >= 0.999 * far] = np.inf
+        return depth
 
     def segmentation(self, data, camera: str) -> np.ndarray:
-        """Per-pixel object index (>= 0), :data:`SEG_ROBOT` or :data:`SEG_BACKGROUND`, (H, W) int32."""
+        """Per-pixel object index (>= 0), :data:`SEG_ROBOT` or :data:`SEG_BACKGROUND`.
+
+        Returns:
+            Shape (H, W), int32.
+        """
         self._set_mode("seg")
-        self._renderer.update_scene(data, self.camera_id(camera))
+        self._update(data, camera)
         raw = self._renderer.render()
         ids, types = raw[..., 0], raw[..., 1]
-        geom = np.where((types == int(mujoco.mjtObj.mjOBJ_GEOM)) & (ids >= 0), ids, self.model.ngeom)
+        is_geom = (types == int(mujoco.mjtObj.mjOBJ_GEOM)) & (ids >= 0)
+        geom = np.where(is_geom, ids, self.model.ngeom)
         return self._seg_lut[geom]
 
     def intrinsics(self, camera: str) -> np.ndarray:
@@ -117,5 +152,8 @@ class CameraRenderer:
         return t
 
     def close(self) -> None:
-        """Release the GL context."""
-        self._renderer.close()
+        """Release the GL context (idempotent)."""
+        if not self._closed:
+            self._closed = True
+            _OPEN.discard(self)
+            self._renderer.close()

@@ -20,6 +20,7 @@ are kept apart by ``min_separation``. Pure Python: no mujoco.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields
 from importlib import resources
 from pathlib import Path
@@ -30,7 +31,9 @@ import yaml
 
 from stepstl.errors import ScenarioError, one_of
 from stepstl.sim import objects as obj
+from stepstl.world import RESERVED_NAMES
 
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")  # the entity-name rule of stepstl.world
 _ROLES = ("manipulated", "support", "goal_region", "obstacle")
 
 
@@ -110,7 +113,9 @@ class ScenarioConfig:
             f"{one_of(o.name for o in self.objects)}"
         )
 
-    def sample(self, seed: int | None = None) -> dict[str, tuple[tuple[float, float, float], float]]:
+    def sample(
+        self, seed: int | None = None
+    ) -> dict[str, tuple[tuple[float, float, float], float]]:
         """Draw every object's pose.
 
         Args:
@@ -190,20 +195,25 @@ def _number(value: Any, where: str) -> float:
 def _parse_object(raw: Any, index: int, names: set[str]) -> ObjectSpec:
     where = f"objects[{index}]"
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{where} must be a mapping with at least 'name' and 'kind', got {raw!r}")
+        raise ScenarioError(
+            f"{where} must be a mapping with at least 'name' and 'kind', got {raw!r}"
+        )
     allowed = {f.name for f in fields(ObjectSpec)}
     _reject_unknown(raw, allowed, where)
     for key in ("name", "kind"):
         if key not in raw:
             raise ScenarioError(f"{where} is missing the required key {key!r}")
     name = raw["name"]
-    if not isinstance(name, str) or not name or "/" in name:
-        raise ScenarioError(f"{where}.name must be a non-empty string without '/', got {name!r}")
+    if not isinstance(name, str) or not _NAME.match(name) or name in RESERVED_NAMES:
+        raise ScenarioError(
+            f"{where}.name must be lowercase letters, digits and '_' starting with a letter and "
+            f"not a reserved word ({one_of(RESERVED_NAMES)}), got {name!r}; e.g. 'red_cube'"
+        )
     if name in names:
         raise ScenarioError(f"{where}.name {name!r} is used twice; object names must be unique")
     kind = raw["kind"]
     info = obj.kind_info(kind)
-    size = _floats(raw["size"], len(info.default_size), f"{where}.size") if "size" in raw \
+    size = _floats(raw["size"], (1, 2, 3, 4), f"{where}.size") if "size" in raw \
         else info.default_size
     obj.check_size(kind, size)
     color = raw.get("color", info.default_color)
@@ -212,10 +222,13 @@ def _parse_object(raw: Any, index: int, names: set[str]) -> ObjectSpec:
                             f"{one_of(obj.COLORS)}")
     role = raw.get("role", info.default_role)
     if role not in _ROLES:
-        raise ScenarioError(f"{where}.role {role!r} is not a role; expected one of {one_of(_ROLES)}")
+        raise ScenarioError(
+            f"{where}.role {role!r} is not a role; expected one of {one_of(_ROLES)}"
+        )
     on = raw.get("rests_on")
     if on is not None and on not in names:
-        raise ScenarioError(f"{where}.rests_on names {on!r}, which is not an object listed before it; "
+        raise ScenarioError(f"{where}.rests_on names {on!r}, which is not an object listed "
+                            f"before it; "
                             f"earlier objects: {one_of(names)}")
     fixed = raw.get("fixed", info.fixed)
     if not isinstance(fixed, bool):

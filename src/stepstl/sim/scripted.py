@@ -44,7 +44,11 @@ class SkillConfig:
             Too low and a carried cube sweeps through whatever stands in the way.
         hover_height: height above an object's top where the descent starts (m).
         descent_speed: speed limit for the final descent and the lift-off (m/s).
-        grasp_offset: tcp height relative to the object centre at grasp time (m).
+        grasp_offset: tcp height relative to the object centre at grasp time (m); the
+            fingertips reach 22 mm below the tcp, so 4 mm keeps them 2 mm above the surface
+            a 4 cm cube stands on (the table, a chest's floor).
+        pregrasp_margin: jaw opening beyond the object's width during the descent (m);
+            a narrow opening fits between a chest's walls.
         place_clearance: gap left under a released object (m).
         pos_tol: position tolerance for a waypoint (m).
         grip_time: seconds the jaws are given to close or open.
@@ -54,7 +58,8 @@ class SkillConfig:
     transit_height: float = 0.16
     hover_height: float = 0.05
     descent_speed: float = 0.12
-    grasp_offset: float = 0.0
+    grasp_offset: float = 0.004
+    pregrasp_margin: float = 0.025
     place_clearance: float = 0.004
     pos_tol: float = 0.003
     grip_time: float = 0.4
@@ -153,7 +158,7 @@ class ScriptedSkills:
         """Hold the current pose."""
         ctrl = self.env.controller
         pos, yaw = ctrl.ref_pos.copy(), ctrl.ref_yaw
-        for _ in range(int(round(seconds / self.env.config.dt))):
+        for _ in range(round(seconds / self.env.config.dt)):
             self._act(pos, yaw, None)
 
     def _grasp_yaw(self, name: str) -> float:
@@ -176,8 +181,15 @@ class ScriptedSkills:
         pos, _ = env.object_pose(name)
         yaw = self._grasp_yaw(name)
         top = pos[2] + obj.half_height(spec.kind, spec.size)
-        self._grip = GRIPPER_OPEN
-        if not self.move_to([pos[0], pos[1], max(cfg.transit_height, top + cfg.hover_height)], yaw):
+        self._grip = min(GRIPPER_OPEN, 2 * spec.size[0] + cfg.pregrasp_margin)
+        approach_z = max(cfg.transit_height, top + cfg.hover_height)
+        # Level off at the approach height first, then travel horizontally: the height of the
+        # whole approach is then the transit height (what an obstacle on the path meets).
+        tcp, _ = env.tcp_pose()
+        if abs(tcp[2] - approach_z) > cfg.pos_tol and \
+                not self.move_to([tcp[0], tcp[1], approach_z], env.controller.ref_yaw):
+            return SkillResult(Outcome.TIMEOUT, self.steps - start, "approach timed out")
+        if not self.move_to([pos[0], pos[1], approach_z], yaw):
             return SkillResult(Outcome.TIMEOUT, self.steps - start, "approach timed out")
         pos, _ = env.object_pose(name)  # re-localize before the descent
         yaw = self._grasp_yaw(name)
@@ -249,8 +261,20 @@ class ScriptedSkills:
         dz = abs(pos[2] - (support_z + obj.half_height(spec.kind, spec.size)))
         if err > 0.015 or dz > 0.01:
             return SkillResult(Outcome.MISPLACED, self.steps - start,
-                               f"{name} ended {err * 100:.1f} cm from the target, dz {dz * 100:.1f} cm")
+                               f"{name} ended {err * 100:.1f} cm from the target, "
+                               f"dz {dz * 100:.1f} cm")
         return SkillResult(Outcome.SUCCESS, self.steps - start)
+
+    def put_on(self, name: str, target: str) -> SkillResult:
+        """Pick cube ``name`` and put it on (or into) object ``target``'s support surface.
+
+        The surface is a plate's or cube's top, or a bowl's, tray's or chest's floor; the
+        target's live pose is read just before the pick.
+        """
+        spec = self.env.scenario.spec(target)
+        pos, _ = self.env.object_pose(target)
+        return self.pick_and_place(name, pos[:2],
+                                   float(pos[2]) + obj.support_offset(spec.kind, spec.size))
 
     def stack(self, names: list[str] | tuple[str, ...]) -> SkillResult:
         """Stack ``names[1:]`` in order onto ``names[0]`` (cubes), re-observing the stack each time.
@@ -291,7 +315,8 @@ class ScriptedSkills:
                 return SkillResult(r.outcome, self.steps - start, f"place {names[i]}: {r.detail}")
         self.wait(0.5)
         if not self._stack_intact(names):
-            return SkillResult(Outcome.KNOCKED_OVER, self.steps - start, "the stack is not standing")
+            return SkillResult(Outcome.KNOCKED_OVER, self.steps - start,
+                               "the stack is not standing")
         return SkillResult(Outcome.SUCCESS, self.steps - start)
 
     def _aligned_yaw(self, below_yaw: float) -> float:
@@ -322,3 +347,32 @@ def stack_intact(env: TabletopEnv, names, xy_tol: float = 0.012, z_tol: float = 
         z += 2 * hh
         prev = pos
     return True
+
+
+def _stack_task(skills: ScriptedSkills) -> SkillResult:
+    return skills.stack(("red_cube", "green_cube", "blue_cube"))
+
+
+def _pick_place_task(skills: ScriptedSkills) -> SkillResult:
+    return skills.put_on("red_cube", "plate")
+
+
+#: Scripted demonstration tasks: ``{task: (default scenario, routine)}``.
+DEMO_TASKS: dict[str, tuple[str, Callable[[ScriptedSkills], SkillResult]]] = {
+    "stack": ("stack3", _stack_task),
+    "pick_place": ("pick_place", _pick_place_task),
+}
+
+
+def run_task(task: str, env: TabletopEnv, config: SkillConfig | None = None,
+             on_step: StepHook | None = None) -> SkillResult:
+    """Run a scripted task of :data:`DEMO_TASKS` on a reset environment.
+
+    Raises:
+        SimError: unknown task name (lists the valid ones).
+    """
+    if task not in DEMO_TASKS:
+        from stepstl.errors import one_of
+
+        raise SimError(f"unknown scripted task {task!r}; expected one of {one_of(DEMO_TASKS)}")
+    return DEMO_TASKS[task][1](ScriptedSkills(env, config, on_step))

@@ -19,7 +19,7 @@
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="512" offsamples="0"/>
-    <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.25 0.25 0.25" specular="0.0 0.0 0.0"/>
     <map znear="0.01" zfar="10"/>
   </visual>
   <default>
@@ -43,14 +43,14 @@
     <material name="table" texture="grid" texrepeat="6 6" reflectance="0"/>
   </asset>
   <worldbody>
-    <light name="key" pos="0.3 -0.2 1.6" dir="-0.2 0.3 -1" diffuse="0.6 0.6 0.6" castshadow="true"/>
-    <light name="fill" pos="-0.5 0.8 1.2" dir="0.3 -0.4 -1" diffuse="0.3 0.3 0.3" castshadow="false"/>
+    <light name="key" pos="0.3 -0.2 1.6" dir="-0.2 0.3 -1" diffuse="0.45 0.45 0.45" specular="0.1 0.1 0.1" castshadow="true"/>
+    <light name="fill" pos="-0.5 0.8 1.2" dir="0.3 -0.4 -1" diffuse="0.2 0.2 0.2" specular="0 0 0" castshadow="false"/>
     <geom name="floor" type="plane" pos="0 0.3 -0.75" size="2 2 0.05" rgba="0.35 0.37 0.40 1"
           contype="1" conaffinity="1"/>
     <geom name="table" type="box" pos="0 0.3 -0.02" size="0.6 0.45 0.02" material="table"
           contype="1" conaffinity="1" friction="0.8 0.01 0.001"/>
     <camera name="front" pos="0 0.95 0.45" xyaxes="-1 0 0 0 -0.587 0.809" fovy="45"/>
-    <camera name="top" pos="0 0.36 0.9" xyaxes="1 0 0 0 1 0" fovy="42"/>
+    <camera name="top" pos="0 0.35 0.9" xyaxes="1 0 0 0 1 0" fovy="50"/>
 
     <body name="base" childclass="arm">
       <geom name="base_geom" type="cylinder" pos="0 0 0.03" size="0.065 0.03" contype="0" conaffinity="0"
@@ -86,7 +86,7 @@
                     <inertial pos="0 0 -0.015" mass="0.3" diaginertia="0.0004 0.0004 0.0004"/>
                     <geom name="palm" type="box" pos="0 0 -0.015" size="0.058 0.022 0.015"
                           rgba="0.2 0.2 0.22 1"/>
-                    <camera name="wrist" pos="0 0.045 -0.02" xyaxes="1 0 0 0 0.94 0.34" fovy="75"/>
+                    <camera name="wrist" pos="0 0.06 -0.01" xyaxes="1 0 0 0 0.878 -0.479" fovy="70"/>
                     <site name="tcp" pos="0 0 -0.073" size="0.004" rgba="1 0 0 0.6" group="3"/>
                     <body name="finger_left" pos="0 0 -0.03" gravcomp="1">
                       <inertial pos="0.007 0 -0.032" mass="0.05" diaginertia="2e-5 2e-5 1e-5"/>

@@ -9,7 +9,7 @@ objects:
   - {name: stove, kind: stove, color: black, position: [-0.12, 0.37], randomize: {x: 0.01, y: 0.01}}
   - {name: plate, kind: plate, color: white, size: [0.08, 0.006], position: [-0.06, 0.51], randomize: {x: 0.005, y: 0.005}}
   - {name: pink_mug, kind: mug, color: pink, position: [0.03, 0.37], randomize: {x: 0.005, y: 0.005, yaw: 0.5}}
-  - {name: tray, kind: tray, color: gray, position: [0.24, 0.41], randomize: {x: 0.005, y: 0.005}}
+  - {name: tray, kind: tray, color: grey, position: [0.24, 0.41], randomize: {x: 0.005, y: 0.005}}
   - {name: white_bowl, kind: bowl, color: white, position: [-0.28, 0.30], randomize: {x: 0.01, y: 0.01}}
   - {name: blue_bowl, kind: bowl, color: blue, size: [0.06, 0.025], position: [0.28, 0.20], randomize: {x: 0.01, y: 0.01}}
   - {name: red_cube, kind: cube, color: red, position: [-0.15, 0.24], randomize: {x: 0.015, y: 0.015, yaw: 0.5}}

@@ -1,0 +1,120 @@
+"""Perception on real MuJoCo renders: RGB, depth and segmentation back-projected to poses."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from stepstl.perception import (
+    REFERENCE_COLORS,
+    SegmentationChannelSegmenter,
+    TableLabeler,
+    color_name,
+    detect,
+    pose_errors,
+    project,
+    wrap_yaw,
+)
+from stepstl.sim import objects
+from stepstl.sim.env import make_env
+from stepstl.sim.scenario import scenario_from_dict
+
+
+@pytest.fixture(scope="module")
+def tabletop():
+    env = make_env("tabletop")
+    yield env
+    env.close()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_tabletop_poses_within_one_centimetre(tabletop, seed):
+    tabletop.reset(seed=seed)
+    truth = tabletop.observe()
+    seen = tabletop.perceive("top", (256, 256))
+    assert set(seen.names) == set(truth.names)  # the top camera sees every object
+    errors = pose_errors(seen, truth)
+    assert max(errors.values()) < 0.01, errors
+    for ent in seen.entities:
+        t = truth.get(ent.name)
+        assert ent.role is t.role and ent.label == t.label and ent.geometry == t.geometry
+        if ent.label.category == "cube":
+            assert abs(wrap_yaw(ent.pose.yaw - t.pose.yaw, math.pi / 2)) < math.radians(6)
+        if ent.label.category == "mug":  # the handle gives the yaw
+            assert abs(wrap_yaw(ent.pose.yaw - t.pose.yaw)) < math.radians(5)
+
+
+def test_the_oblique_front_camera_also_localizes_within_one_centimetre(tabletop):
+    tabletop.reset(seed=2)
+    seen = tabletop.perceive("front", (320, 240))
+    errors = pose_errors(seen, tabletop.observe())
+    assert len(errors) >= 8 and max(errors.values()) < 0.01, errors
+
+
+def test_stacked_cubes_and_a_cube_in_a_chest():
+    for name, expect in (("stacked2", {"green_cube", "blue_cube"}),
+                         ("chest_obstacle", {"chest", "yellow_cube", "obstacle"})):
+        env = make_env(name)
+        env.reset(seed=4)
+        seen = env.perceive("top", (256, 256))
+        assert expect <= set(seen.names)
+        errors = pose_errors(seen, env.observe())
+        assert max(errors.values()) < 0.01, (name, errors)
+        env.close()
+
+
+def test_intrinsics_and_extrinsics_match_the_renderer(tabletop):
+    tabletop.reset(seed=0)
+    frame = tabletop.camera_frame("front", (160, 120))
+    # The top-face centre of each cube projects into that cube's segmentation mask.
+    for i, name in enumerate(tabletop.index.object_names):
+        if not name.endswith("cube"):
+            continue
+        pos, _ = tabletop.object_pose(name)
+        (u, v), = project(frame, pos + np.array([0.0, 0.0, 0.02]))
+        assert frame.segmentation[int(v), int(u)] == i, name
+    # Depth at that pixel is the camera-frame z of the top-face centre (planar depth).
+    top = tabletop.object_pose("red_cube")[0] + np.array([0.0, 0.0, 0.02])
+    cam = frame.extrinsics[:3, :3].T @ (top - frame.extrinsics[:3, 3])
+    (u, v), = project(frame, top)
+    assert frame.depth[int(v), int(u)] == pytest.approx(cam[2], abs=3e-3)
+
+
+ACHROMATIC = {"white", "grey", "black"}
+
+
+def test_mask_colours_are_named_from_rgb():
+    colours = [c for c in REFERENCE_COLORS if c in objects.COLORS]
+    scenario = scenario_from_dict({"name": "colours", "objects": [
+        {"name": f"cube{i}", "kind": "cube", "color": c,
+         "position": [-0.25 + 0.1 * (i % 6), 0.25 + 0.12 * (i // 6)]}
+        for i, c in enumerate(colours)]})
+    env = make_env(scenario)
+    env.reset(seed=0)
+    for camera, size in (("top", (128, 128)), ("front", (160, 120))):
+        frame = env.camera_frame(camera, size)
+        for i, c in enumerate(colours):
+            if camera == "front" and c in ACHROMATIC:
+                continue  # side faces are darker: brightness alone cannot say white or grey
+            assert color_name(frame.rgb, frame.segmentation == i) == c, (camera, c)
+    env.close()
+
+
+def test_the_arm_occludes_and_the_labeler_drops_it(tabletop):
+    tabletop.reset(seed=0)
+    frame = tabletop.camera_frame("front", (128, 96))
+    dets = detect(frame, SegmentationChannelSegmenter(), TableLabeler(tabletop.mask_labels()))
+    assert all(d.label.name in tabletop.index.object_names for d in dets)
+    assert (frame.segmentation == -2).any()  # the robot is in view but is not an entity
+
+
+def test_regression_tray_rim_breaking_up_at_low_resolution(tabletop):
+    # At 128x128 the tray's 5 mm rim is under a pixel wide; its yaw came out 27 degrees off
+    # (seed 17) and the centre 4 cm off, when the rectangle's axis was taken from the rim only.
+    tabletop.reset(seed=17)
+    seen = tabletop.perceive("top", (128, 128))
+    truth = tabletop.observe()
+    assert pose_errors(seen, truth)["tray"] < 0.01
+    assert abs(wrap_yaw(seen.get("tray").pose.yaw - truth.get("tray").pose.yaw, math.pi)) < 0.1
