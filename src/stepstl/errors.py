@@ -140,3 +140,26 @@ class SpecError(StepError, ValueError):
 
 class ControlError(StepError, ValueError):
     """An MPC controller, optimizer or dynamics model was configured or called with bad input."""
+
+
+class OutputExistsError(StepError, FileExistsError):
+    """An output file already exists and overwriting was not asked for."""
+
+
+def fresh_output(path, *, overwrite: bool = False):
+    """Return ``path`` as a ``Path`` ready to be written, its folder created.
+
+    Raises:
+        OutputExistsError: the file exists and ``overwrite`` is false -- nothing a user saved
+            is replaced silently.
+    """
+    from pathlib import Path
+
+    out = Path(path)
+    if out.exists() and not overwrite:
+        raise OutputExistsError(
+            f"{str(out)!r} already exists; choose another path, delete it, or pass "
+            "--force (overwrite=True) to replace it"
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return out

@@ -19,8 +19,13 @@ def test_view_renders_a_scene_file(tmp_path, capsys):
     img = iio.imread(out)
     assert img.shape == (48, 3 * 64, 3)
     assert "wrote" in capsys.readouterr().out
+    # an existing file is kept unless --force
     assert main(["sim", "view", "tabletop", "--camera", "top", "--size", "40x30",
-                 "--out", str(out)]) == 0
+                 "--out", str(out)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert iio.imread(out).shape == (48, 3 * 64, 3)
+    assert main(["sim", "view", "tabletop", "--camera", "top", "--size", "40x30",
+                 "--out", str(out), "--force"]) == 0
     assert iio.imread(out).shape == (30, 40, 3)
 
 

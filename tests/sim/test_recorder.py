@@ -7,7 +7,7 @@ import pytest
 
 from stepstl.errors import SimError
 from stepstl.sim.env import make_env
-from stepstl.sim.recorder import STATE_KEYS, DemoRecorder, VideoRecorder, load_demo
+from stepstl.sim.recorder import STATE_KEYS, DemoRecorder, VideoRecorder, load_demo, save_demo
 from stepstl.sim.scripted import ScriptedSkills
 
 
@@ -69,3 +69,19 @@ def test_recorder_misuse_is_an_error(one_cube, tmp_path):
     np.savez(tmp_path / "other.npz", x=np.zeros(2))
     with pytest.raises(SimError, match="not a stepstl demo"):
         load_demo(tmp_path / "other.npz")
+
+
+def test_saved_files_are_never_overwritten_silently(recorded, tmp_path):
+    from stepstl.errors import OutputExistsError
+
+    _, _, path, video = recorded
+    before = path.read_bytes()
+    with pytest.raises(OutputExistsError, match="already exists; choose another path"):
+        save_demo(load_demo(path), path)
+    assert path.read_bytes() == before
+    target = tmp_path / "v.gif"
+    target.write_bytes(b"mine")
+    with pytest.raises(OutputExistsError, match="pass --force"):
+        video.save(target)
+    assert target.read_bytes() == b"mine"
+    assert video.save(target, overwrite=True).stat().st_size > 4

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from stepstl.errors import SimError
+from stepstl.errors import SimError, fresh_output
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -34,6 +34,7 @@ def register(subparsers) -> None:
     view.add_argument("--camera", default="all", choices=("front", "top", "wrist", "all"),
                       help="camera to render; 'all' tiles front, top and wrist")
     view.add_argument("--size", type=_size, default=(480, 360), help="per-camera WxH (480x360)")
+    view.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     view.set_defaults(func=_view)
 
     demo = sub.add_parser("demo", help="run a scripted demonstration",
@@ -54,6 +55,8 @@ def register(subparsers) -> None:
                       help="action space of the environment")
     demo.add_argument("--controller", default="ik", choices=("ik", "osc"),
                       help="IK onto joint servos (ik) or operational-space torque control (osc)")
+    demo.add_argument("--force", action="store_true",
+                      help="overwrite --video / --record files that exist")
     demo.set_defaults(func=_demo)
 
 
@@ -64,6 +67,7 @@ def _view(args: argparse.Namespace) -> int:
     from stepstl.sim.env import make_env
 
     iio = require_package("imageio.v3", extra="sim", purpose="writing images")
+    fresh_output(args.out, overwrite=args.force)
     env = make_env(args.scenario)
     env.reset(seed=args.seed if args.seed is not None else env.scenario.seed)
     cams = ("front", "top", "wrist") if args.camera == "all" else (args.camera,)
@@ -86,6 +90,9 @@ def _demo(args: argparse.Namespace) -> int:
     from stepstl.sim.recorder import DemoRecorder, VideoRecorder
     from stepstl.sim.scripted import DEMO_TASKS, SkillConfig, run_task
 
+    for path in (args.video, args.record):  # refuse before spending time on the run
+        if path is not None:
+            fresh_output(path, overwrite=args.force)
     scenario = args.scenario or DEMO_TASKS[args.task][0]
     env = make_env(scenario, control=args.control, controller={"mode": args.controller})
     obs, _ = env.reset(seed=args.seed)
@@ -114,9 +121,11 @@ def _demo(args: argparse.Namespace) -> int:
           f"after {result.steps} steps ({env.time:.1f} s simulated)"
           + (f" - {result.detail}" if result.detail else ""))
     if video is not None:
-        print(f"wrote {video.save(args.video)}")
+        print(f"wrote {video.save(args.video, overwrite=args.force)}")
     if recorder is not None:
-        print(f"wrote {recorder.save(args.record, task=args.task, outcome=result.outcome.value)}")
+        saved = recorder.save(args.record, overwrite=args.force, task=args.task,
+                              outcome=result.outcome.value)
+        print(f"wrote {saved}")
     env.close()
     sys.stdout.flush()
     return 0 if result.ok else 1

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from stepstl.errors import SimError, require_package
+from stepstl.errors import SimError, fresh_output, require_package
 from stepstl.sim.env import TabletopEnv
 
 log = logging.getLogger(__name__)
@@ -98,19 +98,22 @@ class DemoRecorder:
                     actions=np.stack(self._actions),
                     images={c: np.stack(v) for c, v in self._images.items()}, meta=info)
 
-    def save(self, path: str | Path, **meta: Any) -> Path:
-        """Write the recording to ``path`` (``.npz``, compressed) and return the path."""
-        return save_demo(self.demo(**meta), path)
+    def save(self, path: str | Path, *, overwrite: bool = False, **meta: Any) -> Path:
+        """Write the recording to ``path`` (``.npz``, compressed) and return the path.
+
+        Raises:
+            OutputExistsError: ``path`` exists and ``overwrite`` is false.
+        """
+        return save_demo(self.demo(**meta), path, overwrite=overwrite)
 
 
-def save_demo(demo: Demo, path: str | Path) -> Path:
-    """Write a :class:`Demo` as a compressed ``.npz``."""
-    path = Path(path)
+def save_demo(demo: Demo, path: str | Path, *, overwrite: bool = False) -> Path:
+    """Write a :class:`Demo` as a compressed ``.npz``; refuses to replace a file unasked."""
+    path = fresh_output(path, overwrite=overwrite)
     arrays = {f"state/{k}": v for k, v in demo.state.items()}
     arrays.update({f"image/{c}": v for c, v in demo.images.items()})
     arrays["actions"] = demo.actions
     arrays["meta"] = np.array(json.dumps(demo.meta))
-    path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, **arrays)
     return path
 
@@ -160,13 +163,16 @@ class VideoRecorder:
             self.capture()
         self._n += 1
 
-    def save(self, path: str | Path) -> Path:
-        """Write an ``.mp4`` (needs imageio-ffmpeg) or ``.gif`` at real-time speed."""
+    def save(self, path: str | Path, *, overwrite: bool = False) -> Path:
+        """Write an ``.mp4`` (needs imageio-ffmpeg) or ``.gif`` at real-time speed.
+
+        Raises:
+            OutputExistsError: ``path`` exists and ``overwrite`` is false.
+        """
         if not self.frames:
             raise SimError("no video frames captured")
         iio = require_package("imageio", extra="sim", purpose="writing videos")
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        path = fresh_output(path, overwrite=overwrite)
         fps = 1.0 / (self.env.config.dt * self.every)
         try:
             if path.suffix.lower() == ".gif":
