@@ -194,3 +194,14 @@ def test_not_a_formula():
 def test_unknown_signal_error_is_also_a_key_error():
     with pytest.raises(KeyError):
         robustness(parse("q > 0"), {"x": [1.0]})
+
+
+def test_robustness_at_t_validates_only_the_samples_it_reads():
+    x = np.ones(100)
+    x[50] = np.nan
+    phi = parse("G[0,10](x > 0)")
+    assert robustness(phi, {"x": x}, 0) == 1.0  # reads steps 0..10 only
+    with pytest.raises(TraceError, match=r"non-finite sample \(nan\) at index 50"):
+        robustness(phi, {"x": x}, 45)
+    with pytest.raises(TraceError, match="at index 50"):
+        robustness_signal(phi, {"x": x})

@@ -280,13 +280,19 @@ def robustness(phi: Formula, trace: Any, t: int = 0) -> float | np.ndarray:
         a float for a single trace, an array of shape ``(...)`` for a batch.
     """
     phi = _check_formula(phi)
-    signals, shape = as_signals(trace, sorted(phi.signals()))
+    window, sub = _window(phi, trace, t)
+    value = evaluate(phi, _atoms(window, sub))[..., 0]
+    return float(value) if value.ndim == 0 else value
+
+
+def _window(phi: Formula, trace: Any, t: object) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
+    """The samples t .. t + horizon(phi) of the signals phi reads, validated, and their shape."""
+    _, shape = as_signals(trace, sorted(phi.signals()), window=(0, 0))
     t = _check_t(t, shape[-1])
     hrz = horizon(phi)
     stop = shape[-1] if math.isinf(hrz) else min(shape[-1], t + int(hrz) + 1)
-    window = {k: v[..., t:stop] for k, v in signals.items()}
-    value = evaluate(phi, _atoms(window, shape[:-1] + (stop - t,)))[..., 0]
-    return float(value) if value.ndim == 0 else value
+    window, _ = as_signals(trace, sorted(phi.signals()), window=(t, stop))
+    return window, shape[:-1] + (stop - t,)
 
 
 def satisfies(phi: Formula, trace: Any, t: int = 0) -> bool | np.ndarray:
@@ -297,12 +303,7 @@ def satisfies(phi: Formula, trace: Any, t: int = 0) -> bool | np.ndarray:
     semantics. Robustness > 0 implies satisfaction and robustness < 0 implies violation.
     """
     phi = _check_formula(phi)
-    signals, shape = as_signals(trace, sorted(phi.signals()))
-    t = _check_t(t, shape[-1])
-    hrz = horizon(phi)
-    stop = shape[-1] if math.isinf(hrz) else min(shape[-1], t + int(hrz) + 1)
-    window = {k: v[..., t:stop] for k, v in signals.items()}
-    sub = shape[:-1] + (stop - t,)
+    window, sub = _window(phi, trace, t)
 
     def atom(node: Formula) -> np.ndarray:
         if isinstance(node, TrueF):

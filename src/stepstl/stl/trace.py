@@ -33,12 +33,21 @@ def available_names(trace: Any) -> list[str]:
     )
 
 
-def as_signals(trace: Any, names: Iterable[str]) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
+def as_signals(
+    trace: Any, names: Iterable[str], window: tuple[int, int | None] | None = None
+) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
     """Extract and validate the signals ``names`` from ``trace``.
 
+    Args:
+        trace: see the module docstring.
+        names: the signals to extract.
+        window: ``(start, stop)`` steps to keep (stop None: to the end); only those samples are
+            checked for NaN, so reading a short window of a long trace stays cheap.
+
     Returns:
-        ``(signals, shape)``: float64 arrays keyed by name, all of shape ``shape`` whose last
-        axis is time (``shape[-1] >= 1``).
+        ``(signals, shape)``: float64 arrays keyed by name and the shape of the full trace
+        (its last axis is time, ``shape[-1] >= 1``); with ``window`` the arrays hold only the
+        window's samples.
 
     Raises:
         UnknownSignalError: a name is missing (the message lists the available ones).
@@ -87,14 +96,20 @@ def as_signals(trace: Any, names: Iterable[str]) -> tuple[dict[str, np.ndarray],
             raise TraceError(f"signal {offered[0]!r} is a single number; give a sequence")
     if shape[-1] == 0:
         raise TraceError("the trace is empty (0 samples); robustness needs at least one sample")
+    start = 0
+    if window is not None:
+        start = window[0]
+        out = {name: arr[..., window[0] : window[1]] for name, arr in out.items()}
     for name, arr in out.items():
         # min and max propagate NaN and expose inf without a temporary mask array
-        if not (np.isfinite(arr.min()) and np.isfinite(arr.max())):
+        if arr.size and not (np.isfinite(arr.min()) and np.isfinite(arr.max())):
             bad = np.argwhere(~np.isfinite(arr))[0]
             value = arr[tuple(bad)]
+            index = tuple(int(i) for i in bad)
+            index = index[:-1] + (index[-1] + start,)
             raise TraceError(
                 f"signal {name!r} has a non-finite sample ({value}) at index "
-                f"{tuple(int(i) for i in bad) if arr.ndim > 1 else int(bad[0])}; "
+                f"{index if arr.ndim > 1 else index[0]}; "
                 "drop or interpolate missing samples before monitoring"
             )
     return out, tuple(shape)
