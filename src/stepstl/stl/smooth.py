@@ -118,17 +118,18 @@ def _window_max(x: Tensor, lo: int, hi: float, beta: float, method: str) -> Tens
     return out
 
 
-def _forward_windows(m: Tensor, s0: Tensor, s1: Tensor, length: int, pick) -> tuple:
+def _forward_windows(m: Tensor, sums: Tensor, length: int, largest: bool) -> tuple:
     """Merge per-sample summaries over forward windows [s, s+length-1], positions 0..n-1.
 
-    A summary (m, s0, s1) stands for the sums s0, s1 scaled by exp(m): merging two takes the
-    extremum M of m (``pick`` is torch.maximum, or torch.minimum for sums of exp(-m)) and
-    rescales each side by exp(-|m - M|) <= 1, so nothing overflows. The inputs carry
-    ``length - 1`` padding entries at the end; arrays shrink instead of being shifted, so a
-    summary of 2^k samples exists at every position whose segment fits.
+    A summary ``(m, sums)`` stands for the sums scaled by exp(m) (``largest``) or exp(-m)
+    (otherwise); ``sums`` stacks several sums on a leading axis, shape ``(k, ..., n)``.
+    Merging two takes the extremum M of m and rescales each side by exp(-|m - M|) <= 1, so
+    nothing overflows. The inputs carry ``length - 1`` padding entries at the end; arrays shrink
+    instead of being shifted, so a summary of 2^k samples exists at every position whose
+    segment fits.
     """
     n = m.shape[-1] - (length - 1)
-    level = (m, s0, s1)
+    level = (m, sums)
     acc = None
     covered, span = 0, 1
     remaining = length
@@ -139,9 +140,9 @@ def _forward_windows(m: Tensor, s0: Tensor, s1: Tensor, length: int, pick) -> tu
             else:
                 size = min(acc[0].shape[-1], level[0].shape[-1] - covered)
                 acc = _merge_summaries(
-                    tuple(a[..., :size] for a in acc),
-                    tuple(b[..., covered : covered + size] for b in level),
-                    pick,
+                    acc[0][..., :size], acc[1][..., :size],
+                    level[0][..., covered : covered + size], level[1][..., covered : covered + size],
+                    largest,
                 )
             covered += span
         remaining >>= 1
@@ -149,17 +150,22 @@ def _forward_windows(m: Tensor, s0: Tensor, s1: Tensor, length: int, pick) -> tu
             break
         size = level[0].shape[-1] - span
         level = _merge_summaries(
-            tuple(a[..., :size] for a in level), tuple(b[..., span:] for b in level), pick
+            level[0][..., :size], level[1][..., :size], level[0][..., span:], level[1][..., span:],
+            largest,
         )
         span *= 2
-    return tuple(a[..., :n] for a in acc)
+    return acc[0][..., :n], acc[1][..., :n]
 
 
-def _merge_summaries(a: tuple, b: tuple, pick) -> tuple:
-    m = pick(a[0], b[0])
-    ca = torch.exp(-(a[0] - m).abs())
-    cb = torch.exp(-(b[0] - m).abs())
-    return m, ca * a[1] + cb * b[1], ca * a[2] + cb * b[2]
+def _merge_summaries(ma: Tensor, sa: Tensor, mb: Tensor, sb: Tensor, largest: bool) -> tuple:
+    # with d = ma - mb: max(ma, mb) - ma = -min(d, 0) and max - mb = max(d, 0); for the min the
+    # two factors swap
+    d = ma - mb
+    near = torch.exp(torch.clamp_max(d, 0.0))
+    far = torch.exp(torch.clamp_min(d, 0.0).neg_())
+    if largest:
+        return torch.maximum(ma, mb), near * sa + far * sb
+    return torch.minimum(ma, mb), far * sa + near * sb
 
 
 def _padded(x: Tensor, pad: int, fill: float) -> Tensor:
@@ -185,10 +191,13 @@ class _WindowMax(torch.autograd.Function):
         pad = length - 1
         u = _padded(x * beta, pad, _EMPTY)
         valid = _padded(torch.ones(n, dtype=x.dtype), pad, 0.0).expand_as(u)
-        m, s0, s1 = _forward_windows(u, valid, _padded(x, pad, 0.0) * valid, length,
-                                     torch.maximum)
+        if method == "softmax":
+            sums = torch.stack([valid, _padded(x, pad, 0.0) * valid])
+        else:
+            sums = valid.unsqueeze(0)
+        m, (s0, *s1) = _forward_windows(u, sums, length, largest=True)
         log_z = m + torch.log(s0)
-        value = s1 / s0 if method == "softmax" else log_z / beta
+        value = s1[0] / s0 if method == "softmax" else log_z / beta
         ctx.save_for_backward(x, value, log_z)
         ctx.length, ctx.beta, ctx.method = length, beta, method
         return value
@@ -203,10 +212,10 @@ class _WindowMax(torch.autograd.Function):
         u = x * beta
         if ctx.method == "softmax":
             gb = _padded((grad * value).flip(-1), pad, 0.0)
-            cmin, sa, sb = _forward_windows(c, ga, gb, length, torch.minimum)
+            cmin, (sa, sb) = _forward_windows(c, torch.stack([ga, gb]), length, largest=False)
             out = torch.exp(u - cmin.flip(-1)) * ((1 + u) * sa.flip(-1) - beta * sb.flip(-1))
         else:
-            cmin, sa, _ = _forward_windows(c, ga, ga, length, torch.minimum)
+            cmin, (sa,) = _forward_windows(c, ga.unsqueeze(0), length, largest=False)
             out = torch.exp(u - cmin.flip(-1)) * sa.flip(-1)
         return out, None, None, None
 
