@@ -14,6 +14,15 @@ from stepstl.stl.smooth import smooth_robustness, smooth_robustness_signal
 from tests.stl.strategies import formulas, traces
 
 
+@pytest.fixture(autouse=True, scope="module", params=["band", "doubling"])
+def window_path(request):
+    """Run every test twice: windows as banded matrix products, and by doubling."""
+    saved = smooth._BAND_MAX_STEPS
+    smooth._BAND_MAX_STEPS = saved if request.param == "band" else 0
+    yield request.param
+    smooth._BAND_MAX_STEPS = saved
+
+
 def as_tensors(trace):
     return {k: torch.tensor(v, dtype=torch.float64) for k, v in trace.items()}
 
@@ -158,3 +167,21 @@ def test_softmax_stays_between_mean_and_max(beta):
     x = torch.tensor([0.1, -2.0, 1.5, 0.7], dtype=torch.float64)
     v = float(smooth_robustness(parse("F[0,3](x > 0)"), {"x": x}, beta=beta))
     assert float(x.mean()) - 1e-12 <= v <= float(x.max()) + 1e-12
+
+
+def test_band_path_falls_back_to_doubling_when_window_sums_underflow():
+    # one window's values lie 1000 below the row's max: exp(beta * -1000) underflows
+    x = torch.tensor([[0.0, 0.1, -1000.0, -1000.2, -999.9, -1000.0]], dtype=torch.float64,
+                     requires_grad=True)
+    phi = parse("G[0,1](x > 0)")
+    got = smooth_robustness_signal(phi, {"x": x}, beta=10.0)
+    saved = smooth._BAND_MAX_STEPS
+    smooth._BAND_MAX_STEPS = 0
+    try:
+        expected = smooth_robustness_signal(phi, {"x": x}, beta=10.0)
+    finally:
+        smooth._BAND_MAX_STEPS = saved
+    assert torch.isfinite(got).all()
+    assert torch.allclose(got, expected, rtol=1e-12, atol=1e-12)
+    got.sum().backward()
+    assert torch.isfinite(x.grad).all()

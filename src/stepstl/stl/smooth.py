@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 from stepstl.errors import FormulaError, TraceError, UnknownSignalError, one_of, require_package
@@ -174,20 +175,58 @@ def _padded(x: Tensor, pad: int, fill: float) -> Tensor:
     return torch.cat([x, torch.full(x.shape[:-1] + (pad,), fill, dtype=x.dtype)], -1)
 
 
+# Traces of up to this many steps reduce every window at once with a banded matrix product.
+_BAND_MAX_STEPS = 512
+# ... as long as no window's sum of exp(u - row max) falls below this (else: doubling).
+_BAND_MIN_SUM = 1e-120
+
+
+@lru_cache(maxsize=32)
+def _band(n: int, length: int) -> Tensor:
+    """(n, n) float64 matrix with band[j, s] = 1 where sample j lies in window [s, s+length-1]."""
+    j = torch.arange(n).unsqueeze(1)
+    s = torch.arange(n).unsqueeze(0)
+    return ((j >= s) & (j <= s + length - 1)).to(torch.float64)
+
+
 class _WindowMax(torch.autograd.Function):
     """Smooth max over forward windows of finite samples, with an analytic backward pass.
 
     Forward: u = beta x; for a window W_s, L_s = log sum_W exp(u) (the log partition) and
     V_s = sum_W x exp(u - L_s) (softmax) or V_s = L_s / beta (log-sum-exp).
     Backward: with p_si = exp(u_i - L_s), dV_s/dx_i = p_si (1 + beta (x_i - V_s)) (softmax)
-    or p_si (log-sum-exp). The sums over the windows that hold i are forward windows of the
-    reversed sequence, merged like the forward ones with the minimum of L as the shift, so
-    exp(u_i - min L) <= 1 too.
+    or p_si (log-sum-exp).
+
+    Two ways to form the window sums, same values:
+
+    * band (short traces): in float64, w = exp(u - max of the row) and every window sum at
+      once as ``w @ band``; the backward pass sums over the windows holding i as
+      ``(g / s0) @ band.T``. Taken when no window sum underflows below ``_BAND_MIN_SUM``.
+    * doubling (otherwise): window summaries merged from power-of-two segments, each rescaled
+      by its own maximum; the backward sums are forward windows of the reversed sequence with
+      the minimum of L as the shift, so exp(u_i - min L) <= 1 too.
     """
 
     @staticmethod
     def forward(ctx, x: Tensor, length: int, beta: float, method: str) -> Tensor:
+        ctx.length, ctx.beta, ctx.method = length, beta, method
         n = x.shape[-1]
+        if n <= _BAND_MAX_STEPS:
+            x64 = x.reshape(-1, n).to(torch.float64)
+            u = x64 * beta
+            w = torch.exp(u - u.amax(-1, keepdim=True))
+            band = _band(n, length)
+            if method == "softmax":
+                s0, s1 = torch.cat([w, x64 * w]).matmul(band).chunk(2)
+            else:
+                s0 = w.matmul(band)
+            if float(s0.min()) >= _BAND_MIN_SUM:
+                value = s1 / s0 if method == "softmax" else (
+                    u.amax(-1, keepdim=True) + torch.log(s0)) / beta
+                ctx.band = True
+                ctx.save_for_backward(u, w, s0, value)
+                return value.to(x.dtype).reshape(x.shape)
+        ctx.band = False
         pad = length - 1
         u = _padded(x * beta, pad, _EMPTY)
         valid = _padded(torch.ones(n, dtype=x.dtype), pad, 0.0).expand_as(u)
@@ -199,13 +238,22 @@ class _WindowMax(torch.autograd.Function):
         log_z = m + torch.log(s0)
         value = s1[0] / s0 if method == "softmax" else log_z / beta
         ctx.save_for_backward(x, value, log_z)
-        ctx.length, ctx.beta, ctx.method = length, beta, method
         return value
 
     @staticmethod
     def backward(ctx, grad: Tensor):
-        x, value, log_z = ctx.saved_tensors
         length, beta = ctx.length, ctx.beta
+        if ctx.band:
+            u, w, s0, value = ctx.saved_tensors
+            g = grad.reshape(s0.shape).to(torch.float64) / s0
+            band_t = _band(s0.shape[-1], length).T
+            if ctx.method == "softmax":
+                a, b = torch.cat([g, g * value]).matmul(band_t).chunk(2)
+                out = w * ((1 + u) * a - beta * b)
+            else:
+                out = w * g.matmul(band_t)
+            return out.to(grad.dtype).reshape(grad.shape), None, None, None
+        x, value, log_z = ctx.saved_tensors
         pad = length - 1
         c = _padded(log_z.flip(-1), pad, -_EMPTY)
         ga = _padded(grad.flip(-1), pad, 0.0)
