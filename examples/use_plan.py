@@ -27,10 +27,10 @@ def main() -> None:
     print("active formula:", phi)
 
     # One sample per control step, the way a monitor sees them: the gripper carries the red cube
-    # from its pose straight to 8 cm left of the mug (right across the stove).
+    # from its pose straight to 8 cm right of the mug, cutting through the stove's keep-out.
     start = np.array(scene.get("red_cube").position)
     mug = np.array(scene.get("pink_mug").position)
-    goal = mug + np.array([-0.08, 0.0, 0.0])
+    goal = mug + np.array(place.channels["at_offset.red_cube.pink_mug"].kwargs["offset"])
     samples: dict[str, list[float]] = {name: [] for name in place.channels}
     for t in range(300):
         p = start + (goal - start) * min(t / 200, 1.0)

@@ -48,7 +48,7 @@ def test_provenance_points_at_words_and_paths() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     goal, avoid = place.clauses
     assert (goal.kind, goal.source, goal.scope) == ("goal", "$.subtasks[1].constraints[0]", "skill")
-    assert goal.words == "put the red cube 8 cm left of the pink mug (within 5 to 8 seconds)"
+    assert goal.words == "put the red cube 8 cm right of the pink mug (within 5 to 8 seconds)"
     assert (avoid.kind, avoid.source, avoid.scope, avoid.words) == (
         "avoid", "$.constraints[0]", "global", "avoiding the stove")
 
@@ -59,17 +59,17 @@ def test_generated_words_when_spec_has_no_text() -> None:
     data["subtasks"][1]["constraints"][0].pop("text")
     place = compile_plan(data, CATALOG, SCENE).subtasks[1]
     assert place.clauses[0].words.endswith("(between 5 and 8 s from task start)")
-    assert place.clauses[1].words == "avoid stove by 0.05 m"
+    assert place.clauses[1].words == "avoid stove by 0.01 m"
 
 
 def test_channels_map_to_predicate_instances() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     assert dict(place.channels) == {
         "at_offset.red_cube.pink_mug": instance(
-            "at_offset", subject="red_cube", reference="pink_mug", offset=(-0.08, 0, 0),
+            "at_offset", subject="red_cube", reference="pink_mug", offset=(0.08, 0, 0),
             tolerance=0.02, planar=True),
         "released.red_cube": instance("released", object="red_cube"),
-        "avoid.stove": instance("avoid", obstacle="stove", margin=0.05),
+        "avoid.stove": instance("avoid", obstacle="stove", margin=0.01),
     }
 
 
@@ -118,9 +118,9 @@ def test_hold_for_and_subtask_anchor() -> None:
 def test_goal_position_override_replaces_spatial_goal() -> None:
     place = compiled("08_place_at_goal_position.json").subtasks[1]
     assert place.channels["goal_position.red_cube"] == instance(
-        "goal_position", target=(-0.2, 0.6, 0.025), tolerance=0.015, subject="red_cube")
+        "goal_position", target=(-0.2, 0.5, 0.02), tolerance=0.015, subject="red_cube")
     assert "at_offset" not in str(place.formula)
-    assert place.motion is not None and place.motion.point == (-0.2, 0.6, 0.025)
+    assert place.motion is not None and place.motion.point == (-0.2, 0.5, 0.02)
 
 
 def test_place_in_goal_region_uses_in_region() -> None:
@@ -158,7 +158,7 @@ def test_to_dict_round_trips_formulas() -> None:
     assert sub["window"] == {"lo": 150, "hi": 400, "anchor": "task", "lo_s": 3.0, "hi_s": 8.0,
                              "hold": 100}
     assert sub["channels"]["avoid.stove"] == {
-        "predicate": "avoid", "params": {"obstacle": "stove", "margin": 0.05}}
+        "predicate": "avoid", "params": {"obstacle": "stove", "margin": 0.02}}
 
 
 # --- signals and robustness end to end -------------------------------------------------------
@@ -176,7 +176,8 @@ def _place_trace(ee: np.ndarray, release_at: int, total: int, sub) -> dict[str, 
     """Per-step signal samples as System 1 would build them (held object, live poses)."""
     ee = np.concatenate([ee, np.repeat(ee[-1:], total - len(ee), axis=0)])
     target = ee[release_at]
-    after = SCENE.with_poses({"red_cube": Pose((target[0], target[1], 0.025))})
+    rest = SCENE.get("red_cube").position[2]  # the cube lands on the table
+    after = SCENE.with_poses({"red_cube": Pose((target[0], target[1], rest))})
     samples: dict[str, list[float]] = {name: [] for name in sub.channels}
     for t in range(total):
         held = "red_cube" if t < release_at else None
@@ -192,16 +193,19 @@ def test_monitor_signals_satisfy_and_violate_the_place_formula() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     start = SCENE.get("red_cube").position
     mug = SCENE.get("pink_mug").position
-    goal = (mug[0] - 0.08, mug[1], 0.025)
+    offset = place.channels["at_offset.red_cube.pink_mug"].kwargs["offset"]
+    goal = (mug[0] + offset[0], mug[1] + offset[1], start[2])
     phi = place.formula_at(150)  # the pick took 3 s
-    around = _path([start, (-0.25, 0.60, 0.1), (0.0, 0.68, 0.1), goal], 60)
+    # The stove lies behind the straight line from the cube to the goal: swing out in front of it.
+    around = _path([start, (-0.10, 0.18, 0.1), (goal[0], 0.25, 0.1), goal], 60)
     trace = _place_trace(around, release_at=len(around) - 1, total=300, sub=place)
+    assert trace["avoid.stove"].min() > 0
     assert robustness(phi, trace) > 0
-    straight = _path([start, goal], 180)  # cuts across the stove
+    straight = _path([start, goal], 180)  # cuts through the stove's keep-out
     trace = _place_trace(straight, release_at=len(straight) - 1, total=300, sub=place)
     assert trace["avoid.stove"].min() < 0
     assert robustness(phi, trace) == pytest.approx(trace["avoid.stove"].min())
-    wrong = _path([start, (-0.25, 0.60, 0.1), (-0.1, 0.7, 0.1)], 60)  # drops it elsewhere
+    wrong = _path([start, (-0.10, 0.18, 0.1), (0.2, 0.2, 0.1)], 60)  # drops it elsewhere
     trace = _place_trace(wrong, release_at=len(wrong) - 1, total=300, sub=place)
     assert robustness(phi, trace) < 0
 
@@ -234,7 +238,7 @@ def test_invalid_spec_is_not_compiled() -> None:
 def test_clause_readings_paraphrase_the_formula() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     assert [c.reading for c in place.clauses] == [
-        "at some time in 5..8 s from task start: red_cube at pink_mug + (-0.08, 0, 0) m and "
+        "at some time in 5..8 s from task start: red_cube at pink_mug + (0.08, 0, 0) m and "
         "red_cube released",
-        "throughout 0..8 s from task start: avoid stove by 0.05 m",
+        "throughout 0..8 s from task start: avoid stove by 0.01 m",
     ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 from stepstl.compiler import Clause, Plan, check_consistency, compile_plan
@@ -42,34 +43,47 @@ def test_empty_window_from_local_and_global_timing() -> None:
 def test_window_ends_before_earlier_subtasks_can_finish() -> None:
     data = load("01_red_cube_left_of_mug.json")
     data["subtasks"][1]["constraints"][0].update(start=0.5, end=1.5)
+    # Straight lines at the platform's top speed: home -> red cube -> 8 cm right of the mug.
+    speed = SCENE.platform.max_speed
+    cube, mug = SCENE.get("red_cube").position, SCENE.get("pink_mug").position
+    goal = (mug[0] + 0.08, mug[1], mug[2])
+    pick = math.dist(SCENE.platform.home, cube) / speed
+    carry = math.dist(cube, goal)
+    assert pick + carry / speed > 1.5
     issues = issues_of(data)
     assert [i.code for i in issues] == ["window_too_early"]
-    assert issues[0].message.startswith(
-        "subtask 1 (place) must finish by 1.5 s after the task start, but cannot finish before "
-        "2.5")
-    assert "earlier subtasks take at least 1.3" in issues[0].message
+    assert issues[0].message == (
+        f"subtask 1 (place) must finish by 1.5 s after the task start, but cannot finish before "
+        f"{pick + carry / speed:.2f} s (earlier subtasks take at least {pick:.2f} s, then "
+        f"{carry:.3f} m at {speed:g} m/s)")
 
 
 def test_speed_limit_makes_a_subtask_window_too_short() -> None:
     data = load("03_move_to_point_slowly.json")
     data["subtasks"][0]["constraints"][0].update(by=2, anchor="subtask")
+    dist = math.dist(SCENE.platform.home, (0.1, 0.45, 0.2))  # the spec's point, at 0.1 m/s
+    assert dist / 0.1 > 2
     issues = issues_of(data)
     assert [i.code for i in issues] == ["window_too_early"]
     assert issues[0].message == (
-        "subtask 0 (move_to) must finish 2 s after it starts, but needs at least 2.06 s "
-        "(0.206 m at 0.1 m/s)")
+        f"subtask 0 (move_to) must finish 2 s after it starts, but needs at least "
+        f"{dist / 0.1:.2f} s ({dist:.3f} m at 0.1 m/s)")
 
 
 def test_goal_inside_keepout() -> None:
     data = load("01_red_cube_left_of_mug.json")
     data["subtasks"][1]["params"] = {"object": "red_cube", "reference": "stove",
                                      "offset": [0.05, 0, 0]}
+    stove = SCENE.get("stove")
+    # The placed cube's footprint, the stove's and the spec's 1 cm margin.
+    need = stove.geometry.radius + SCENE.get("red_cube").geometry.radius + 0.01
+    assert 0.05 < need
     issues = issues_of(data)
     assert [i.code for i in issues] == ["goal_in_keepout"]
     assert issues[0].message == (
-        "subtask 1 (place) targets (0.010, 0.470), 0.050 m from stove, inside the region it "
-        "must avoid (avoid.stove)")
-    assert issues[0].expected == "a target at least 0.135 m from stove in the table plane"
+        f"subtask 1 (place) targets ({stove.position[0] + 0.05:.3f}, {stove.position[1]:.3f}), "
+        "0.050 m from stove, inside the region it must avoid (avoid.stove)")
+    assert issues[0].expected == f"a target at least {need:.3f} m from stove in the table plane"
 
 
 def test_contradiction_on_one_signal() -> None:
@@ -118,8 +132,8 @@ def test_stale_coordinates_of_a_moved_object() -> None:
     issues = issues_of(data)
     assert [i.code for i in issues] == ["stale_reference"]
     assert issues[0].message == (
-        "subtask 2 (move_to) targets (-0.180, 0.380), where 'red_cube' was before subtask 1 "
-        "moved it")
+        f"subtask 2 (move_to) targets ({cube[0]:.3f}, {cube[1]:.3f}), where 'red_cube' was "
+        "before subtask 1 moved it")
 
 
 def test_pick_and_place_preconditions() -> None:

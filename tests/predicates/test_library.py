@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 
@@ -107,11 +108,24 @@ def test_at_offset_rebinds_to_live_pose() -> None:
 
 def test_avoid_counts_the_held_object() -> None:
     stove = SCENE.get("stove")
-    p = (stove.position[0] + 0.05 + 0.02 + 0.05 + 0.01, stove.position[1], 0.2)
-    empty = float(instance("avoid", obstacle="stove").evaluate(_one(p), SCENE))
+    palm = SCENE.platform.ee_radius
+    cube = SCENE.get("red_cube").geometry.radius
+    p = (stove.position[0] + stove.geometry.radius + palm + 0.05 + 0.01, stove.position[1], 0.2)
+    avoid = instance("avoid", obstacle="stove")
+    empty = float(avoid.evaluate(_one(p), SCENE))
     assert empty == pytest.approx(0.01, abs=1e-5)
-    with_cube = float(instance("avoid", obstacle="stove").evaluate(_one(p, held="red_cube"), SCENE))
-    assert with_cube == pytest.approx(0.01 - (SCENE.get("red_cube").geometry.radius - 0.02), abs=1e-5)
+    # The tabletop's palm footprint is wider than a cube's, so the palm sets the margin ...
+    assert cube < palm
+    with_cube = float(avoid.evaluate(_one(p, held="red_cube"), SCENE))
+    assert with_cube == pytest.approx(0.01, abs=1e-5)
+    # ... and a held object that sticks out beyond a narrower gripper sets it instead.
+    narrow = 0.02
+    assert narrow < cube
+    slim = dataclasses.replace(SCENE, platform=dataclasses.replace(SCENE.platform, ee_radius=narrow))
+    q = (stove.position[0] + stove.geometry.radius + narrow + 0.05 + 0.01, stove.position[1], 0.2)
+    assert float(avoid.evaluate(_one(q), slim)) == pytest.approx(0.01, abs=1e-5)
+    with_cube = float(avoid.evaluate(_one(q, held="red_cube"), slim))
+    assert with_cube == pytest.approx(0.01 - (cube - narrow), abs=1e-5)
 
 
 def test_holding_and_released_signs() -> None:
@@ -126,13 +140,17 @@ def test_holding_and_released_signs() -> None:
 
 def test_on_top_of_and_above_for_stacking() -> None:
     base = SCENE.get("blue_cube")
-    resting = (base.position[0], base.position[1], base.top + 0.025)
+    half = 0.5 * SCENE.get("red_cube").geometry.height
+    resting = (base.position[0], base.position[1], base.top + half)
     on = instance("on_top_of", subject="red_cube", reference="blue_cube")
     assert float(on.evaluate(_one(resting, held="red_cube"), SCENE)) == pytest.approx(0.01, abs=1e-5)
     high = (resting[0], resting[1], resting[2] + 0.05)
     assert float(on.evaluate(_one(high, held="red_cube"), SCENE)) < 0
     ab = instance("above", subject="red_cube", reference="blue_cube", clearance=0.01)
-    assert float(ab.evaluate(_one(high, held="red_cube"), SCENE)) == pytest.approx(0.025, abs=1e-5)
+    # Centred and 4 cm above the clearance: the lateral term (the base's inscribed radius) binds.
+    assert base.geometry.inner_radius < 0.05 - 0.01
+    assert float(ab.evaluate(_one(high, held="red_cube"), SCENE)) == pytest.approx(
+        base.geometry.inner_radius, abs=1e-5)
 
 
 def test_safe_end_effector_beside_or_above() -> None:

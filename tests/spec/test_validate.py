@@ -18,17 +18,17 @@ SCENE = tabletop_scene()
 CATALOG = default_catalog()
 
 GOOD: dict[str, Any] = {
-    "instruction": "put the red cube 8 cm left of the pink mug within 5 to 8 s, avoiding the stove",
+    "instruction": "put the red cube 8 cm right of the pink mug within 5 to 8 s, avoiding the stove",
     "subtasks": [
         {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick up the red cube"},
         {
             "skill": "place",
-            "params": {"object": "red_cube", "reference": "pink_mug", "offset": [-0.08, 0, 0]},
+            "params": {"object": "red_cube", "reference": "pink_mug", "offset": [0.08, 0, 0]},
             "constraints": [{"kind": "time_window", "start": 5, "end": 8}],
-            "description": "put it 8 cm left of the pink mug",
+            "description": "put it 8 cm right of the pink mug",
         },
     ],
-    "constraints": [{"kind": "avoid", "applies_to": ["stove"]}],
+    "constraints": [{"kind": "avoid", "applies_to": ["stove"], "margin": 0.01}],
 }
 
 
@@ -194,11 +194,15 @@ def test_unordered_window() -> None:
 
 
 def test_target_outside_workspace() -> None:
+    mug = SCENE.get("pink_mug").position
+    lo, hi = SCENE.platform.workspace_lo, SCENE.platform.workspace_hi
+    assert mug[0] + 0.5 > hi[0]
     issue = one(spec(subtasks__1__params__offset=[0.5, 0, 0]))
     assert (issue.path, issue.code, issue.message) == (
         "$.subtasks[1].params", "outside_workspace",
-        "the target (0.660, 0.550) m is outside the workspace")
-    assert issue.expected == "a point with x -0.45..0.45, y 0.15..0.75 (m)"
+        f"the target ({mug[0] + 0.5:.3f}, {mug[1]:.3f}) m is outside the workspace")
+    assert issue.expected == (
+        f"a point with x {lo[0]:g}..{hi[0]:g}, y {lo[1]:g}..{hi[1]:g} (m)")
 
 
 def test_point_outside_workspace() -> None:

@@ -62,9 +62,9 @@ def test_get_unknown_lists_valid_names(scene: Scene) -> None:
 
 
 def test_with_poses_returns_new_scene(scene: Scene) -> None:
-    moved = scene.with_poses({"red_cube": Pose((0.1, 0.5, 0.025))})
-    assert moved.get("red_cube").position == (0.1, 0.5, 0.025)
-    assert scene.get("red_cube").position == (-0.18, 0.38, 0.025)
+    moved = scene.with_poses({"red_cube": Pose((0.1, 0.5, 0.02))})
+    assert moved.get("red_cube").position == (0.1, 0.5, 0.02)
+    assert scene.get("red_cube").position == (-0.15, 0.24, 0.02)
     assert moved.get("pink_mug") == scene.get("pink_mug")
     with pytest.raises(UnknownEntityError, match="no entity named 'ghost'"):
         scene.with_poses({"ghost": Pose((0, 0, 0))})
@@ -137,18 +137,18 @@ def test_load_errors(tmp_path) -> None:
 
 
 def test_summary_rounds_to_mm(scene: Scene) -> None:
-    moved = scene.with_poses({"red_cube": Pose((0.123456, 0.4, 0.025))})
+    moved = scene.with_poses({"red_cube": Pose((0.123456, 0.4, 0.0204))})
     text = moved.summary()
-    assert "- red_cube | manipulated | small red cube | (0.123, 0.400, 0.025)" in text
+    assert "- red_cube | manipulated | small red cube | (0.123, 0.400, 0.020)" in text
     assert "+x right of the robot, +y away from the robot, +z up" in text
     assert "dt=0.02 s" in text
     assert len(text.splitlines()) == 3 + len(scene.entities)
 
 
 def test_entity_top_bottom(scene: Scene) -> None:
-    cube = scene.get("red_cube")
-    assert cube.top == pytest.approx(0.05) and cube.bottom == pytest.approx(0.0)
-    assert math.isclose(scene.get("tray").geometry.radius, math.hypot(0.10, 0.07))
+    cube = scene.get("red_cube")  # a 4 cm cube resting on the table
+    assert cube.top == pytest.approx(0.04) and cube.bottom == pytest.approx(0.0)
+    assert math.isclose(scene.get("tray").geometry.radius, math.hypot(0.09, 0.065))
 
 
 def test_json_file_is_plain(scene: Scene, tmp_path) -> None:
