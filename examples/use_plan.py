@@ -27,7 +27,7 @@ def main() -> None:
     print("active formula:", phi)
 
     # One sample per control step, the way a monitor sees them: the gripper carries the red cube
-    # from its pose straight to 8 cm right of the mug, cutting through the stove's keep-out.
+    # from its pose straight to 8 cm left of the mug, cutting through the stove's keep-out.
     start = np.array(scene.get("red_cube").position)
     mug = np.array(scene.get("pink_mug").position)
     goal = mug + np.array(place.channels["at_offset.red_cube.pink_mug"].kwargs["offset"])

@@ -48,7 +48,7 @@ def test_provenance_points_at_words_and_paths() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     goal, avoid = place.clauses
     assert (goal.kind, goal.source, goal.scope) == ("goal", "$.subtasks[1].constraints[0]", "skill")
-    assert goal.words == "put the red cube 8 cm right of the pink mug (within 5 to 8 seconds)"
+    assert goal.words == "put the red cube 8 cm left of the pink mug (within 5 to 8 seconds)"
     assert (avoid.kind, avoid.source, avoid.scope, avoid.words) == (
         "avoid", "$.constraints[0]", "global", "avoiding the stove")
 
@@ -59,17 +59,17 @@ def test_generated_words_when_spec_has_no_text() -> None:
     data["subtasks"][1]["constraints"][0].pop("text")
     place = compile_plan(data, CATALOG, SCENE).subtasks[1]
     assert place.clauses[0].words.endswith("(between 5 and 8 s from task start)")
-    assert place.clauses[1].words == "avoid stove by 0.01 m"
+    assert place.clauses[1].words == "avoid stove by 0.05 m"
 
 
 def test_channels_map_to_predicate_instances() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     assert dict(place.channels) == {
         "at_offset.red_cube.pink_mug": instance(
-            "at_offset", subject="red_cube", reference="pink_mug", offset=(0.08, 0, 0),
+            "at_offset", subject="red_cube", reference="pink_mug", offset=(-0.08, 0, 0),
             tolerance=0.02, planar=True),
         "released.red_cube": instance("released", object="red_cube"),
-        "avoid.stove": instance("avoid", obstacle="stove", margin=0.01),
+        "avoid.stove": instance("avoid", obstacle="stove", margin=0.05),
     }
 
 
@@ -158,7 +158,7 @@ def test_to_dict_round_trips_formulas() -> None:
     assert sub["window"] == {"lo": 150, "hi": 400, "anchor": "task", "lo_s": 3.0, "hi_s": 8.0,
                              "hold": 100}
     assert sub["channels"]["avoid.stove"] == {
-        "predicate": "avoid", "params": {"obstacle": "stove", "margin": 0.02}}
+        "predicate": "avoid", "params": {"obstacle": "stove", "margin": 0.05}}
 
 
 # --- signals and robustness end to end -------------------------------------------------------
@@ -238,7 +238,7 @@ def test_invalid_spec_is_not_compiled() -> None:
 def test_clause_readings_paraphrase_the_formula() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     assert [c.reading for c in place.clauses] == [
-        "at some time in 5..8 s from task start: red_cube at pink_mug + (0.08, 0, 0) m and "
+        "at some time in 5..8 s from task start: red_cube at pink_mug + (-0.08, 0, 0) m and "
         "red_cube released",
-        "throughout 0..8 s from task start: avoid stove by 0.01 m",
+        "throughout 0..8 s from task start: avoid stove by 0.05 m",
     ]

@@ -43,10 +43,10 @@ def test_empty_window_from_local_and_global_timing() -> None:
 def test_window_ends_before_earlier_subtasks_can_finish() -> None:
     data = load("01_red_cube_left_of_mug.json")
     data["subtasks"][1]["constraints"][0].update(start=0.5, end=1.5)
-    # Straight lines at the platform's top speed: home -> red cube -> 8 cm right of the mug.
+    # Straight lines at the platform's top speed: home -> red cube -> 8 cm left of the mug.
     speed = SCENE.platform.max_speed
     cube, mug = SCENE.get("red_cube").position, SCENE.get("pink_mug").position
-    goal = (mug[0] + 0.08, mug[1], mug[2])
+    goal = (mug[0] - 0.08, mug[1], mug[2])
     pick = math.dist(SCENE.platform.home, cube) / speed
     carry = math.dist(cube, goal)
     assert pick + carry / speed > 1.5
@@ -75,8 +75,8 @@ def test_goal_inside_keepout() -> None:
     data["subtasks"][1]["params"] = {"object": "red_cube", "reference": "stove",
                                      "offset": [0.05, 0, 0]}
     stove = SCENE.get("stove")
-    # The placed cube's footprint, the stove's and the spec's 1 cm margin.
-    need = stove.geometry.radius + SCENE.get("red_cube").geometry.radius + 0.01
+    # The placed cube's footprint, the stove's and the default 5 cm avoid margin.
+    need = stove.geometry.radius + SCENE.get("red_cube").geometry.radius + 0.05
     assert 0.05 < need
     issues = issues_of(data)
     assert [i.code for i in issues] == ["goal_in_keepout"]

@@ -9,6 +9,7 @@ import pytest
 
 from stepstl.perception import (
     REFERENCE_COLORS,
+    backproject_pixel,
     SegmentationChannelSegmenter,
     TableLabeler,
     color_name,
@@ -75,11 +76,15 @@ def test_intrinsics_and_extrinsics_match_the_renderer(tabletop):
         pos, _ = tabletop.object_pose(name)
         (u, v), = project(frame, pos + np.array([0.0, 0.0, 0.02]))
         assert frame.segmentation[int(v), int(u)] == i, name
-    # Depth at that pixel is the camera-frame z of the top-face centre (planar depth).
+    # Depth is planar: the pixel holding the top-face centre, back-projected through its own
+    # centre with its depth, lands on the cube's top face (this holds wherever inside the pixel
+    # the centre projects, unlike comparing depths, which change by mm per pixel at a grazing view).
     top = tabletop.object_pose("red_cube")[0] + np.array([0.0, 0.0, 0.02])
-    cam = frame.extrinsics[:3, :3].T @ (top - frame.extrinsics[:3, 3])
     (u, v), = project(frame, top)
-    assert frame.depth[int(v), int(u)] == pytest.approx(cam[2], abs=3e-3)
+    col, row = int(u), int(v)
+    hit = backproject_pixel(frame, col + 0.5, row + 0.5, frame.depth[row, col])
+    assert hit[2] == pytest.approx(top[2], abs=1e-3)
+    assert np.linalg.norm(hit[:2] - top[:2]) < 0.01
 
 
 ACHROMATIC = {"white", "grey", "black"}

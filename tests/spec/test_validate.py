@@ -18,17 +18,17 @@ SCENE = tabletop_scene()
 CATALOG = default_catalog()
 
 GOOD: dict[str, Any] = {
-    "instruction": "put the red cube 8 cm right of the pink mug within 5 to 8 s, avoiding the stove",
+    "instruction": "put the red cube 8 cm left of the pink mug within 5 to 8 s, avoiding the stove",
     "subtasks": [
         {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick up the red cube"},
         {
             "skill": "place",
-            "params": {"object": "red_cube", "reference": "pink_mug", "offset": [0.08, 0, 0]},
+            "params": {"object": "red_cube", "reference": "pink_mug", "offset": [-0.08, 0, 0]},
             "constraints": [{"kind": "time_window", "start": 5, "end": 8}],
-            "description": "put it 8 cm right of the pink mug",
+            "description": "put it 8 cm left of the pink mug",
         },
     ],
-    "constraints": [{"kind": "avoid", "applies_to": ["stove"], "margin": 0.01}],
+    "constraints": [{"kind": "avoid", "applies_to": ["stove"], "margin": 0.05}],
 }
 
 

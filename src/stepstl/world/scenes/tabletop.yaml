@@ -36,7 +36,7 @@ entities:
     label: {category: bowl, color: white}
     role: support
     geometry: {shape: cylinder, size: [0.07, 0.025]}
-    pose: {position: [-0.28, 0.3, 0.025]}
+    pose: {position: [-0.28, 0.21, 0.025]}
   - name: blue_bowl
     label: {category: bowl, color: blue}
     role: support
@@ -51,7 +51,7 @@ entities:
     label: {category: stove, color: black}
     role: obstacle
     geometry: {shape: disc, size: [0.05]}
-    pose: {position: [-0.12, 0.37, 0.0]}
+    pose: {position: [-0.22, 0.4, 0.0]}
   - name: tray
     label: {category: tray, color: grey}
     role: goal_region
