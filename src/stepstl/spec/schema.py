@@ -151,7 +151,7 @@ def task_spec_json_schema(
     if skills is not None:
         defs["Subtask"]["properties"]["skill"]["enum"] = list(skills)
     if applies_to is not None:
-        for name, body in defs.items():
+        for body in defs.values():
             prop = body.get("properties", {}).get("applies_to")
             if prop is not None:
                 prop["items"] = {"type": "string", "enum": list(applies_to)}
