@@ -62,10 +62,11 @@ fi
 
 "$py" - <<'EOF'
 import importlib
+from importlib.metadata import version
 for name in ("rtamt", "stlrom", "stljax", "jax", "torch"):
     try:
-        mod = importlib.import_module(name)
-        print(f"[setup_peers] {name:7s} {getattr(mod, '__version__', '?')}")
+        importlib.import_module(name)
+        print(f"[setup_peers] {name:7s} {version(name)}")
     except Exception as exc:  # report, never fail: the benchmark skips missing peers
         print(f"[setup_peers] {name:7s} missing ({type(exc).__name__}: {exc})")
 EOF
