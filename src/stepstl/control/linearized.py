@@ -55,7 +55,7 @@ from stepstl.stl.ast import (
     TrueF,
     Until,
 )
-from stepstl.stl.robustness import predicate_values, sliding, until
+from stepstl.stl.robustness import evaluate_nodes, predicate_values
 
 torch = require_package("torch", extra="torch", purpose="STL-guided MPC")
 Tensor = torch.Tensor
@@ -65,38 +65,13 @@ Piece = tuple[Predicate, int, float]
 
 def node_values(phi: Formula, signals: dict[str, np.ndarray], n: int) -> dict[Formula, np.ndarray]:
     """Exact robustness signal ``(n,)`` of every node of ``phi`` on one trace."""
-    memo: dict[Formula, np.ndarray] = {}
 
-    def ev(node: Formula) -> np.ndarray:
-        hit = memo.get(node)
-        if hit is not None:
-            return hit
-        match node:
-            case TrueF():
-                out = np.full(n, math.inf)
-            case Predicate():
-                out = predicate_values(node, signals)
-            case Not(arg):
-                out = -ev(arg)
-            case And(args):
-                out = np.min(np.stack([ev(a) for a in args]), axis=0)
-            case Or(args):
-                out = np.max(np.stack([ev(a) for a in args]), axis=0)
-            case Implies(left, right):
-                out = np.maximum(-ev(left), ev(right))
-            case Eventually(arg, lo, hi):
-                out = sliding(ev(arg), lo, hi, np.maximum)
-            case Always(arg, lo, hi):
-                out = sliding(ev(arg), lo, hi, np.minimum)
-            case Until(left, right, lo, hi):
-                out = until(ev(left), ev(right), lo, hi)
-            case _:
-                raise TypeError(f"not an STL formula: {node!r}")
-        memo[node] = out
-        return out
+    def atom(node: Formula) -> np.ndarray:
+        if isinstance(node, TrueF):
+            return np.full(n, math.inf)
+        return predicate_values(node, signals)  # type: ignore[arg-type]
 
-    ev(phi)
-    return memo
+    return evaluate_nodes(phi, atom)
 
 
 def active_pieces(phi: Formula, values: dict[Formula, np.ndarray], n: int, t: int = 0,

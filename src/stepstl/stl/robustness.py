@@ -171,6 +171,11 @@ def evaluate(phi: Formula, atom: Atom, neg: Neg = _negate) -> np.ndarray:
 
     Shared subformulas are evaluated once.
     """
+    return evaluate_nodes(phi, atom, neg)[phi]
+
+
+def evaluate_nodes(phi: Formula, atom: Atom, neg: Neg = _negate) -> dict[Formula, np.ndarray]:
+    """The robustness signal of every subformula of ``phi`` (see :func:`evaluate`)."""
     memo: dict[Formula, np.ndarray] = {}
 
     def ev(node: Formula) -> np.ndarray:
@@ -203,7 +208,8 @@ def evaluate(phi: Formula, atom: Atom, neg: Neg = _negate) -> np.ndarray:
         memo[node] = out
         return out
 
-    return ev(phi)
+    ev(phi)
+    return memo
 
 
 def predicate_values(pred: Predicate, signals: dict[str, np.ndarray]) -> np.ndarray:
