@@ -39,8 +39,11 @@ Neg = Callable[[np.ndarray], np.ndarray]
 
 # Widths from which sliding windows use the O(N) block algorithm instead of doubling.
 _BLOCK_WIDTH = 1 << 15
-# Samples per chunk of whole-trace evaluation (at least 4x the horizon).
-_CHUNK = 1 << 13
+# Samples per chunk of whole-trace evaluation, overlap included, while the horizon allows:
+# 16000 float64 samples stay under glibc's 128 KiB mmap threshold, so temporaries are recycled
+# from the heap instead of being page-faulted in fresh (slow on VMs). Chunks grow to 4x the
+# horizon for long horizons, keeping the recomputed overlap under 25 %.
+_CHUNK = 16000
 
 
 def _negate(x: np.ndarray) -> np.ndarray:
@@ -52,19 +55,26 @@ def _negate(x: np.ndarray) -> np.ndarray:
 
 
 def _forward_doubling(x: np.ndarray, width: int, ufunc: np.ufunc) -> np.ndarray:
-    """out[..., i] = ufunc-reduce of x[..., i : i+width], cut at the end (a new array)."""
+    """out[..., i] = ufunc-reduce of x[..., i : i+width], cut at the end (a new array).
+
+    Two buffers take turns as input and output: an in-place update of shifted, overlapping
+    slices would make NumPy copy its input first.
+    """
     n = x.shape[-1]
     width = min(width, n)
-    y = x.copy()
+    a, b = x.copy(), np.empty_like(x)
     span = 1
-    # Forward in-place updates only read entries not yet overwritten (i + span > i).
     while 2 * span <= width:
-        ufunc(y[..., : n - span], y[..., span:], out=y[..., : n - span])
+        ufunc(a[..., : n - span], a[..., span:], out=b[..., : n - span])
+        b[..., n - span :] = a[..., n - span :]
+        a, b = b, a
         span *= 2
     rest = width - span
     if rest:  # combine two overlapping windows of `span` samples; the tail already covers
-        ufunc(y[..., : n - rest], y[..., rest:], out=y[..., : n - rest])
-    return y
+        ufunc(a[..., : n - rest], a[..., rest:], out=b[..., : n - rest])
+        b[..., n - rest :] = a[..., n - rest :]
+        a = b
+    return a
 
 
 def _forward_blocks(x: np.ndarray, width: int, ufunc: np.ufunc, ident: float) -> np.ndarray:
@@ -116,6 +126,7 @@ def _until_window(phi: np.ndarray, psi: np.ndarray, length: int) -> np.ndarray:
     n = phi.shape[-1]
     length = min(length, n)
     lv, lm, span = np.minimum(phi, psi), phi.copy(), 1  # the current power-of-two segment
+    tmp, spare = np.empty_like(lv), np.empty_like(lm)
     av = am = None  # the accumulated segment, covering `alen` samples
     alen = 0
     remaining = length
@@ -126,16 +137,20 @@ def _until_window(phi: np.ndarray, psi: np.ndarray, length: int) -> np.ndarray:
             else:
                 k = n - alen
                 if k > 0:
-                    np.maximum(av[..., :k], np.minimum(am[..., :k], lv[..., alen:]), out=av[..., :k])
+                    np.minimum(am[..., :k], lv[..., alen:], out=tmp[..., :k])
+                    np.maximum(av[..., :k], tmp[..., :k], out=av[..., :k])
                     np.minimum(am[..., :k], lm[..., alen:], out=am[..., :k])
             alen += span
         remaining >>= 1
         if not remaining:
             return av
         k = n - span
-        if k > 0:
-            np.maximum(lv[..., :k], np.minimum(lm[..., :k], lv[..., span:]), out=lv[..., :k])
-            np.minimum(lm[..., :k], lm[..., span:], out=lm[..., :k])
+        if k > 0:  # same-region updates in place; shifted reads come from other buffers
+            np.minimum(lm[..., :k], lv[..., span:], out=tmp[..., :k])
+            np.maximum(lv[..., :k], tmp[..., :k], out=lv[..., :k])
+            np.minimum(lm[..., :k], lm[..., span:], out=spare[..., :k])
+            spare[..., k:] = lm[..., k:]
+            lm, spare = spare, lm
         span *= 2
 
 
@@ -256,7 +271,7 @@ def robustness_signal(phi: Formula, trace: Any) -> np.ndarray:
     signals, shape = as_signals(trace, sorted(phi.signals()))
     n = shape[-1]
     hrz = horizon(phi)
-    chunk = max(_CHUNK, 4 * int(hrz)) if not math.isinf(hrz) else n
+    chunk = max(_CHUNK - int(hrz), 4 * int(hrz)) if not math.isinf(hrz) else n
     if n <= chunk + hrz:
         return evaluate(phi, _atoms(signals, shape))
     # rho at t reads only samples t .. t + hrz: evaluate in overlapping chunks so that every
