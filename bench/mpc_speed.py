@@ -4,7 +4,7 @@ Run::
 
     python bench/mpc_speed.py                       # everything ours, ~15-25 min on 2 shared cores
     python bench/mpc_speed.py --quick               # 3 seeds, fewer problems
-    python bench/mpc_speed.py --md bench/results_mpc.md --json bench/results_mpc.json
+    python bench/mpc_speed.py --md /tmp/mpc.md --json /tmp/mpc.json   # tables recorded in bench/README.md
     bench/.venv-stlpy/bin/python bench/mpc_speed.py --stlpy   # also stlpy's own solvers
 
 Not a timed test: it prints tables. Threads are pinned to 1 (the machine is shared).
@@ -38,6 +38,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 import torch
 
+from stepstl.errors import OutputExistsError, fresh_output
 from stepstl.control import (
     MPC,
     CostConfig,
@@ -347,7 +348,14 @@ def main(argv=None) -> int:
     ap.add_argument("--stlpy", action="store_true", help="also run stlpy's DrakeSmoothSolver")
     ap.add_argument("--md", help="write the tables as markdown here")
     ap.add_argument("--json", help="write the rows as JSON here")
+    ap.add_argument("--force", action="store_true", help="overwrite --md / --json files")
     args = ap.parse_args(argv)
+    for path in (args.md, args.json):  # stop before the long run, not after it
+        if path:
+            try:
+                fresh_output(path, overwrite=args.force)
+            except OutputExistsError as exc:
+                ap.error(str(exc))
     seeds = 3 if args.quick else args.seeds
     names = [n for n in args.problems.split(";") if n]
     if args.quick:

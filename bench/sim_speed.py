@@ -5,7 +5,7 @@ Usage::
     python bench/sim_speed.py                 # speed + perception (about a minute)
     python bench/sim_speed.py --success 100   # also scripted success rates over 100 seeds
 
-Prints markdown tables (merged into bench/results_sim.md). Single process, one core. Numbers
+Prints markdown tables (recorded in bench/README.md). Single process, one core. Numbers
 depend on the machine and its load; run it on an idle machine for reportable figures.
 """
 

@@ -983,13 +983,27 @@ def machine() -> dict[str, Any]:
             "loadavg_start": os.getloadavg()}
 
 
+def refuse_existing(ap: argparse.ArgumentParser, force: bool, *paths: str | None) -> None:
+    """Stop before a long run rather than overwrite a results file unasked."""
+    from stepstl.errors import OutputExistsError, fresh_output
+
+    for path in paths:
+        if path:
+            try:
+                fresh_output(path, overwrite=force)
+            except OutputExistsError as exc:
+                ap.error(str(exc))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N up to 1e5, fewer repeats (< 1 min)")
     ap.add_argument("--json", metavar="PATH", help="write the raw numbers to PATH")
     ap.add_argument("--only", default="offline,widths,t0,online,smooth,check",
                     help="comma-separated sections to run (default: all)")
+    ap.add_argument("--force", action="store_true", help="overwrite --json PATH if it exists")
     args = ap.parse_args(argv)
+    refuse_existing(ap, args.force, args.json)
     cfg = config(args.quick)
     only = set(args.only.split(","))
     res: dict[str, Any] = {"config": asdict(cfg), "machine": machine()}
