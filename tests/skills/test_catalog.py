@@ -78,7 +78,11 @@ def _entity(roles) -> st.SearchStrategy[str]:
 
 _length = st.one_of(st.floats(0.0, 0.2), st.integers(0, 20).map(lambda k: f"{k} cm"))
 _offset = st.lists(st.floats(-0.15, 0.15), min_size=3, max_size=3)
-_point = st.tuples(st.floats(-0.4, 0.4), st.floats(0.2, 0.7), st.floats(0.02, 0.45)).map(list)
+_LO, _HI = SCENE.platform.workspace_lo, SCENE.platform.workspace_hi
+# points inside the scene's workspace, 2 cm above the table at least, so few specs are discarded
+_point = st.tuples(
+    st.floats(_LO[0], _HI[0]), st.floats(_LO[1], _HI[1]), st.floats(max(_LO[2], 0.02), _HI[2])
+).map(list)
 _time = st.integers(0, 40).map(lambda k: k * 0.5)
 
 
