@@ -163,3 +163,8 @@ def fresh_output(path, *, overwrite: bool = False):
         )
     out.parent.mkdir(parents=True, exist_ok=True)
     return out
+
+
+class RuntimeLoopError(StepError, RuntimeError):
+    """The System 1 execution loop was configured or driven wrongly (missing executor, a
+    replanning setting without a recall handler, an environment returning bad samples)."""

@@ -1,0 +1,303 @@
+"""Executors (what turns an observation into an action) and the switching hook.
+
+An executor implements :class:`Executor`: ``start`` when a subtask (or a switch to it) begins,
+then ``act`` once per control step. Actions are the environment's velocity command
+``(5,) = [vx, vy, vz, yaw_rate, gripper_width]``.
+
+:class:`MpcExecutor` runs STL-guided MPC (:mod:`stepstl.control`) on the end-effector kinematics
+with the subtask's formula and channels, the other entities frozen at the current observation
+(re-bound every step); the gripper is a discrete action decided by the skill's precondition:
+for a goal ``holding.<object>`` the jaws turn onto the object's faces and close once the tool
+is within ``grasp_distance`` of its centre (the arm holds still while they close); for a goal
+``released.<object>`` they open once every other goal channel has ``release_margin``. The MPC's
+model takes that release as given (a held object's ``released`` channel is predicted at
+``+tolerance``), so the placement channels, not a constant, shape the plan.
+
+:class:`SwitchRule` / :class:`Switcher`: a subtask names a primary executor and a fallback; the
+fallback takes over when a trigger channel's margin falls below a threshold, and hands back once
+a hand-back channel (a region reached) is non-negative.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from stepstl.compiler.plan import PlanSubtask
+from stepstl.errors import RuntimeLoopError
+from stepstl.stl.ast import Formula
+from stepstl.world.scene import Scene
+from stepstl.world.state import RobotState
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """What the loop drives. ``past`` holds the samples already recorded for the subtask
+    (``{channel: (P,)}``; empty at a subtask start, filled when switched to mid-subtask)."""
+
+    def start(self, subtask: PlanSubtask, formula: Formula,
+              past: Mapping[str, np.ndarray]) -> None: ...
+
+    def act(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
+            step: int) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class MpcExecutorConfig:
+    """Settings of :class:`MpcExecutor`.
+
+    Args:
+        horizon: MPC horizon H, steps.
+        v_max: speed limit per axis of the planning model, m/s (keep it under the simulator's
+            ``max_speed`` so that the plant can follow).
+        robustness_weight, action_weight, beta: objective weights (see
+            :class:`stepstl.control.CostConfig`).
+        grasp_distance: the gripper closes on an object to hold once the end effector is this
+            close to its centre, m, and the jaws are aligned with its faces.
+        release_margin: the gripper opens to release once every other goal channel has at
+            least this margin, m (inside the tolerance, so the drop stays within it).
+        yaw_rate: yaw-rate limit used to align the jaws with an object to pick, rad/s.
+        home_yaw: the tool's yaw when the executor is built (the environment's reset yaw).
+        seed: optimizer seed.
+    """
+
+    horizon: int = 20
+    v_max: float = 0.25
+    robustness_weight: float = 10.0
+    action_weight: float = 1e-3
+    beta: float = 200.0
+    grasp_distance: float = 0.012
+    release_margin: float = 0.01
+    yaw_rate: float = 1.8
+    home_yaw: float = 0.0
+    seed: int = 0
+
+
+class MpcExecutor:
+    """STL-guided MPC on the end-effector velocity model; see the module docstring.
+
+    The tool's yaw is not part of the signal: the executor integrates the yaw-rate commands it
+    sends (from ``config.home_yaw``) and, while a subtask's goal is to hold an object, turns the
+    jaws onto the object's faces (its yaw modulo 90 degrees). Use one executor per episode.
+
+    Attributes:
+        solve_times: wall time of every MPC solve, seconds (for reporting).
+        last: the latest :class:`stepstl.control.SolveResult`.
+    """
+
+    def __init__(self, config: MpcExecutorConfig | None = None, *, dt: float = 0.02) -> None:
+        from stepstl.control import EndEffectorConfig, EndEffectorKinematics
+
+        config = MpcExecutorConfig() if config is None else config
+        if not isinstance(config, MpcExecutorConfig):
+            raise RuntimeLoopError(f"expected an MpcExecutorConfig, got {type(config).__name__}")
+        self.config = config
+        self.dt = float(dt)
+        self.model = EndEffectorKinematics(EndEffectorConfig(dt=self.dt, v_max=config.v_max))
+        self._mpc = None
+        self._gripper: float | None = None
+        self.yaw = float(config.home_yaw)
+        self.solve_times: list[float] = []
+        self.last = None
+
+    def _mpc_config(self):
+        from stepstl.control import CostConfig, LinearizedConfig, MPCConfig
+
+        c = self.config
+        return MPCConfig(
+            horizon=c.horizon, optimizer="slp", seed=c.seed,
+            cost=CostConfig(robustness_weight=c.robustness_weight,
+                            action_weight=c.action_weight, beta=c.beta),
+            linearized=LinearizedConfig(warm_iters=1, trust_region=0.5, spread_weight=0.05,
+                                        keep_margin=0.005),
+        )
+
+    def start(self, subtask: PlanSubtask, formula: Formula,
+              past: Mapping[str, np.ndarray]) -> None:
+        from stepstl.control import MPC
+
+        if not np.isclose(subtask.dt, self.dt):
+            raise RuntimeLoopError(
+                f"the plan's dt is {subtask.dt:g} s but the MPC model runs at {self.dt:g} s; "
+                "build MpcExecutor(dt=plan.dt)"
+            )
+        names = sorted(formula.signals())
+        seen = {n: np.asarray(past[n], float) for n in names if n in past}
+        self._mpc = MPC(self.model, formula, self._signals(subtask, None, None),
+                        self._mpc_config())
+        self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
+        self._gripper = None
+
+    def _signals(self, subtask: PlanSubtask, scene: Scene | None, state: RobotState | None):
+        import torch
+
+        width = 0.0 if state is None else float(np.asarray(state.gripper_width))
+        held = None if state is None else state.held
+        release = [n for n, inst in subtask.channels.items()
+                   if inst.predicate == "released" and held is not None
+                   and inst.kwargs["object"] == held]
+
+        def signals(states, actions):
+            p = states[..., :3]
+            # velocity at predicted step k is action k; the held terminal sample has stopped
+            v = torch.cat([actions[..., :3], torch.zeros_like(p[..., :1, :])], dim=-2)
+            rs = RobotState(p, v, torch.full(p.shape[:-1], width, dtype=p.dtype), held=held)
+            out = dict(subtask.signals(rs, scene))
+            # Releasing is the gripper's discrete action, not the planner's: the model assumes it
+            # happens (as it will once the placement holds), so that the placement channels, not
+            # a constant -tolerance, decide the plan.
+            for name in release:
+                tol = float(subtask.channels[name].kwargs["tolerance"])
+                out[name] = torch.full_like(out[name], tol)
+            return out
+
+        return signals
+
+    def act(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
+            step: int) -> np.ndarray:
+        if self._mpc is None:
+            raise RuntimeLoopError("MpcExecutor.act called before start(); the loop starts it")
+        x = np.asarray(state.ee_position, dtype=np.float64).reshape(3)
+        result = self._mpc.step(x, signals=self._signals(subtask, scene, state))
+        self.last = result
+        self.solve_times.append(result.solve_time_s)
+        yaw_rate, aligned = self._yaw_rate(scene, state, subtask)
+        width = self._gripper_width(scene, state, subtask, aligned)
+        self.yaw += yaw_rate * self.dt
+        v = np.asarray(result.action, float)[:3]
+        if self._pick_target(state, subtask) is not None and width < 0.5 * float(
+                scene.platform.gripper_max_width):
+            v = np.zeros(3)  # the jaws are closing on the object: hold still until it is held
+        return np.concatenate([v, [yaw_rate, width]])
+
+    def _pick_target(self, state: RobotState, subtask: PlanSubtask) -> str | None:
+        for c in subtask.clauses:
+            if c.kind != "goal":
+                continue
+            for name in sorted(c.formula.signals()):
+                inst = subtask.channels[name]
+                if inst.predicate == "holding" and state.held != inst.kwargs["object"]:
+                    return inst.kwargs["object"]
+        return None
+
+    def _yaw_rate(self, scene: Scene, state: RobotState,
+                  subtask: PlanSubtask) -> tuple[float, float]:
+        """Yaw rate toward the jaws' grasp yaw, and the alignment margin (rad, >= 0: aligned)."""
+        obj = self._pick_target(state, subtask)
+        if obj is None:
+            return 0.0, 0.0
+        period = math.pi / 2 if scene.get(obj).geometry.shape == "box" else 2 * math.pi
+        oyaw = scene.get(obj).pose.yaw
+        target = oyaw + round((self.yaw - oyaw) / period) * period
+        err = target - self.yaw
+        rate = float(np.clip(err / self.dt, -self.config.yaw_rate, self.config.yaw_rate))
+        return rate, 0.05 - abs(err)
+
+    def _gripper_width(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
+                       aligned: float = 0.0) -> float:
+        """The skill's discrete gripper action: close on the object to pick once within
+        ``grasp_distance`` of it; open to release once every other goal channel holds."""
+        from stepstl.control import GripperState, gripper_command
+
+        open_w = float(scene.platform.gripper_max_width)
+        if self._gripper is None:
+            self._gripper = float(np.asarray(state.gripper_width))
+        current = GripperState.CLOSED if self._gripper < 0.5 * open_w else GripperState.OPEN
+        goal = [c for c in subtask.clauses if c.kind == "goal"]
+        goal_names = sorted(set().union(*(c.formula.signals() for c in goal))) if goal else []
+        sample = None
+        for name in goal_names:
+            inst = subtask.channels[name]
+            obj = inst.kwargs.get("object")
+            if inst.predicate == "holding" and state.held != obj:
+                p = np.asarray(state.ee_position, float).reshape(3)
+                d = float(np.linalg.norm(p - np.asarray(scene.get(obj).position)))
+                current = gripper_command(current, GripperState.CLOSED,
+                                          min(self.config.grasp_distance - d, aligned))
+            elif inst.predicate == "released" and state.held == obj:
+                if sample is None:
+                    sample = subtask.signals(state, scene)
+                others = [float(sample[n]) for n in goal_names
+                          if subtask.channels[n].predicate not in ("released", "holding")]
+                current = gripper_command(
+                    current, GripperState.OPEN,
+                    (min(others) if others else 0.0) - self.config.release_margin)
+        self._gripper = 0.0 if current is GripperState.CLOSED else open_w
+        return self._gripper
+
+
+@dataclass(frozen=True)
+class SwitchRule:
+    """Executor switching for one subtask.
+
+    Args:
+        primary: executor that starts the subtask.
+        fallback: executor that takes over when the trigger fires.
+        trigger: channel whose margin (the named constraint's predicate) is watched.
+        below: the fallback takes over when ``trigger``'s margin < ``below`` (m).
+        hand_back: channel whose margin >= ``reached`` marks the region that hands the subtask
+            back to the primary (None: the fallback keeps it).
+        reached: threshold of ``hand_back``.
+    """
+
+    primary: str
+    fallback: str
+    trigger: str
+    below: float = 0.0
+    hand_back: str | None = None
+    reached: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.primary == self.fallback:
+            raise RuntimeLoopError(
+                f"SwitchRule: primary and fallback are both {self.primary!r}; name two executors"
+            )
+        for name in ("below", "reached"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise RuntimeLoopError(f"SwitchRule.{name} must be a finite number, got {v!r}")
+
+
+@dataclass
+class Switcher:
+    """The switching state machine of one subtask: ``update(sample)`` returns the executor to
+    use for this step and whether it just changed. After a hand-back the trigger stays disarmed
+    until its channel is back at or above ``below`` (hysteresis)."""
+
+    rule: SwitchRule
+    current: str = field(init=False)
+    handed_back: bool = field(default=False, init=False)
+    armed: bool = field(default=True, init=False)
+
+    def __post_init__(self) -> None:
+        self.current = self.rule.primary
+
+    def update(self, sample: Mapping[str, Any]) -> tuple[str, str | None]:
+        """Returns ``(executor, why)``; ``why`` is None when nothing changed, else
+        ``"trigger"`` or ``"hand_back"``."""
+        r = self.rule
+        for name in (r.trigger, r.hand_back):
+            if name is not None and name not in sample:
+                raise RuntimeLoopError(
+                    f"SwitchRule names channel {name!r}, which this subtask does not have; "
+                    f"channels: {', '.join(sorted(sample))}"
+                )
+        margin = float(sample[r.trigger])
+        if self.current == r.primary:
+            if not self.armed:
+                # hysteresis: after a hand-back the trigger re-arms only once its channel has
+                # recovered, or a hand-back inside the trigger zone would flip straight back
+                self.armed = margin >= r.below
+            elif margin < r.below:
+                self.current = r.fallback
+                return self.current, "trigger"
+        elif r.hand_back is not None and float(sample[r.hand_back]) >= r.reached:
+            self.current = r.primary
+            self.handed_back = True
+            self.armed = margin >= r.below
+            return self.current, "hand_back"
+        return self.current, None
