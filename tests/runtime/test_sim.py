@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("mujoco")
+# through stepstl.sim._mujoco, which picks a headless GL backend before mujoco is imported
+pytest.importorskip("stepstl.sim._mujoco")
 pytest.importorskip("torch")
 
 from stepstl.compiler import compile_plan

@@ -1,0 +1,159 @@
+"""``stepstl run-spec``: execute a hand-written task spec in simulation and write a run report.
+
+The spec is compiled against the live scene of the simulator scenario given by ``--scene``
+(a built-in scenario name such as ``tabletop`` or a scenario YAML path) after the environment
+is reset with ``--seed``; entity names in the spec must be the scenario's. The report folder
+gets ``history.jsonl``, ``trajectory.png``, ``robustness.png``, ``video.mp4`` (front camera,
+unless ``--no-video``) and ``index.html`` linking them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+HISTORY_JSONL = "history.jsonl"
+VIDEO_MP4 = "video.mp4"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``run-spec`` command."""
+    p = subparsers.add_parser(
+        "run-spec", help="run a task spec in simulation and write a report",
+        description="Compile a task spec against a simulator scenario, run it with STL-guided "
+                    "MPC and write the history, plots, a video and an HTML report into --out.")
+    p.add_argument("spec", help="task spec (JSON)")
+    p.add_argument("--scene", default="tabletop",
+                   help="simulator scenario: built-in name or YAML path (tabletop); the spec "
+                        "is compiled against its live scene after reset")
+    p.add_argument("--out", required=True, help="report folder (must be new or empty)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.add_argument("--seed", type=int, default=0, help="environment reset seed (0)")
+    p.add_argument("--max-steps", type=int, default=600,
+                   help="step budget of each subtask before a timeout (600)")
+    p.add_argument("--no-video", action="store_true", help="do not render the front camera")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_run_spec)
+
+
+class _Progress:
+    """Executor proxy: updates the progress bar with the subtask and step it is asked about."""
+
+    def __init__(self, inner: Any, bar: Any, n_subtasks: int, max_steps: int) -> None:
+        self.inner, self.bar, self.n, self.max_steps = inner, bar, n_subtasks, max_steps
+        self._current: int | None = None
+
+    def start(self, subtask, formula, past) -> None:
+        if self.bar is not None and subtask.index != self._current:
+            self._current = subtask.index
+            self.bar.set_description(f"subtask {subtask.index + 1}/{self.n} {subtask.skill}")
+        self.inner.start(subtask, formula, past)
+
+    def act(self, scene, state, subtask, k):
+        action = self.inner.act(scene, state, subtask, k)
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"subtask step {k + 1}/{self.max_steps}", refresh=False)
+            self.bar.update(1)
+        return action
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
+class _Filmed:
+    """Env proxy: forwards the loop's calls and hands every step to the video recorder."""
+
+    def __init__(self, env: Any, video: Any) -> None:
+        self.env, self.video = env, video
+
+    def reset(self, *, seed=None, options=None):
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        out = self.env.step(action)
+        if self.video is not None:
+            self.video.on_step(out[0], action)
+        return out
+
+    def observe(self):
+        return self.env.observe()
+
+    def robot_state(self):
+        return self.env.robot_state()
+
+
+def _fresh_dir(out: Path, force: bool) -> None:
+    from stepstl.errors import OutputExistsError
+
+    if out.exists() and not out.is_dir():
+        raise OutputExistsError(f"--out {str(out)!r} is a file; give a folder path")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise OutputExistsError(
+            f"--out {str(out)!r} exists and is not empty; choose another folder, delete it, "
+            "or pass --force to write into it")
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def _run_spec(args: argparse.Namespace) -> int:
+    from stepstl.compiler import compile_plan
+    from stepstl.errors import SpecError, require_package
+    from stepstl.runtime import MpcExecutor, RunConfig, read_history, run
+    from stepstl.runtime.report import write_report
+    from stepstl.sim import make_env
+    from stepstl.skills import default_catalog
+
+    if args.max_steps < 1:
+        raise SpecError(f"--max-steps must be >= 1, got {args.max_steps}")
+    try:
+        text = Path(args.spec).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SpecError(f"cannot read task spec {args.spec!r}: {exc.strerror}") from None
+    out = Path(args.out)
+    _fresh_dir(out, args.force)
+
+    env = make_env(args.scene, control="velocity")
+    try:
+        env.reset(seed=args.seed)
+        scene = env.observe()
+        plan = compile_plan(text, default_catalog(), scene)
+        video = None
+        if not args.no_video:
+            from stepstl.sim.recorder import VideoRecorder
+
+            video = VideoRecorder(env, cameras=("front",), size=(320, 240), every=2)
+            video.capture()
+        bar = None
+        if not args.quiet:
+            tqdm = require_package("tqdm", extra="sim", purpose="the progress bar")
+            bar = tqdm.tqdm(total=None, file=sys.stderr, leave=True,
+                            bar_format="{desc}: {n_fmt} steps [{elapsed}, {rate_fmt}{postfix}]",
+                            unit="step", disable=not sys.stderr.isatty())
+        history = out / HISTORY_JSONL
+        config = RunConfig(history_path=history, overwrite=args.force,
+                           max_steps=args.max_steps)
+        executor = _Progress(MpcExecutor(dt=plan.dt), bar, len(plan.subtasks), args.max_steps)
+        try:
+            episode = run(plan, _Filmed(env, video), {"mpc": executor}, config=config,
+                          seed=args.seed, reset=False)
+        finally:
+            if bar is not None:
+                bar.close()
+        video_path = None
+        if video is not None:
+            video_path = video.save(out / VIDEO_MP4, overwrite=args.force)
+    finally:
+        env.close()
+
+    page = write_report(out, episode.plan, scene, read_history(history), episode,
+                        video_path=video_path, history_path=history, overwrite=args.force)
+    print(f"{episode.status.value}: {episode.steps} steps; report {page}")
+    for o in episode.outcomes:
+        print(f"  subtask {o.index} {o.skill}: {o.status.value} (steps {o.start_step}-"
+              f"{o.end_step}, robustness {o.robustness:.4g})")
+    if episode.feedback is not None:
+        print(f"  feedback: {episode.feedback.text()}")
+    for p in sorted(out.iterdir()):
+        print(f"  {p.name}")
+    return 0 if episode.succeeded else 1
