@@ -322,3 +322,27 @@ def test_references_rebind_to_live_poses_every_step():
     moved = np.asarray(env.observe().get("white_bowl").position) + (0, 0, 0.1)
     assert np.linalg.norm(env.p - moved) < 0.01  # where the bowl is now, not where it was
     assert ep.history[-1].observation["white_bowl"][0] == pytest.approx(moved[0])
+
+
+def test_runs_do_not_depend_on_python_string_hashing():
+    # regression: the LP's pieces came from a set, so two processes (different PYTHONHASHSEED)
+    # built their constraints in different orders and the same seeded run took different paths
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from tests.runtime.test_loop import plan_of, reach_avoid_spec\n"
+        "from tests.runtime.fakes import PointEnv\n"
+        "from stepstl.runtime import MpcExecutor, run\n"
+        "ep = run(plan_of(reach_avoid_spec()), PointEnv(), {'mpc': MpcExecutor()})\n"
+        "print(ep.steps, [round(float(v), 12) for v in ep.history[-1].robot['ee_position']])\n"
+    )
+    outs = set()
+    for seed in ("1", "2"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              env=env, check=True, cwd=os.path.dirname(os.path.dirname(
+                                  os.path.dirname(os.path.abspath(__file__)))))
+        outs.add(done.stdout.strip())
+    assert len(outs) == 1, outs

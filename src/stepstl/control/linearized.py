@@ -75,8 +75,11 @@ def node_values(phi: Formula, signals: dict[str, np.ndarray], n: int) -> dict[Fo
 
 
 def active_pieces(phi: Formula, values: dict[Formula, np.ndarray], n: int, t: int = 0,
-                  free_from: int = 0) -> set[Piece]:
+                  free_from: int = 0) -> list[Piece]:
     """The pieces whose minimum is the mode-fixed robustness of ``phi`` at ``t``.
+
+    Returned in the order the formula is walked, without repeats: the LP built from them must
+    not depend on Python's per-process string hashing, or runs stop being reproducible.
 
     Under sign +1 a min (``and``, ``G``) keeps every operand and a max (``or``, ``F``, ``U``'s
     witness) keeps the one attaining it; under sign -1 (below a negation) the roles swap.
@@ -86,7 +89,7 @@ def active_pieces(phi: Formula, values: dict[Formula, np.ndarray], n: int, t: in
     among the later times when there are any, since only those can be improved, and the true
     max is at least the chosen one.
     """
-    out: set[Piece] = set()
+    out: dict[Piece, None] = {}  # an ordered set
 
     def window(lo: int, hi: float, at: int) -> range:
         return range(at + lo, int(min(at + hi, n - 1)) + 1)
@@ -98,7 +101,7 @@ def active_pieces(phi: Formula, values: dict[Formula, np.ndarray], n: int, t: in
             case TrueF():
                 return
             case Predicate():
-                out.add((node, at, sign))
+                out[(node, at, sign)] = None
             case Not(arg):
                 go(arg, at, -sign)
             case And(args) | Or(args):
@@ -175,7 +178,7 @@ def active_pieces(phi: Formula, values: dict[Formula, np.ndarray], n: int, t: in
         go(cands[i][0], cands[i][1], sign)
 
     go(phi, t, 1.0)
-    return out
+    return list(out)
 
 
 @dataclass(frozen=True)
