@@ -346,3 +346,23 @@ def test_runs_do_not_depend_on_python_string_hashing():
                                   os.path.dirname(os.path.abspath(__file__)))))
         outs.add(done.stdout.strip())
     assert len(outs) == 1, outs
+
+
+def test_time_windowed_subtask_completes_inside_its_window():
+    # "between 2 and 3 s": reachable in ~1.3 s at full speed, so arriving early must not count
+    spec = {
+        "instruction": "move to the point between 2 and 3 seconds, avoiding the stove",
+        "subtasks": [{"skill": "move_to", "params": {"point": list(TARGET)},
+                      "description": "move to the point",
+                      "constraints": [{"kind": "time_window", "start": 2, "end": 3}]}],
+        "constraints": [{"kind": "avoid", "applies_to": ["stove"]}],
+    }
+    plan = plan_of(spec)
+    window = plan.subtasks[0].window
+    assert (window.lo, window.hi) == (100, 150)
+    ep = run(plan, PointEnv(), {"mpc": MpcExecutor()})
+    assert ep.succeeded, ep.feedback and ep.feedback.text()
+    done = ep.outcomes[0]
+    assert done.status is SubtaskStatus.COMPLETED and done.robustness > 0
+    assert window.lo <= ep.steps <= window.hi
+    assert min(r.signals["avoid.stove"] for r in ep.history) >= 0
