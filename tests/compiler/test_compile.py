@@ -137,6 +137,18 @@ def test_safe_height_exempts_own_objects() -> None:
     assert narrowed.channels["safe_end_effector"].kwargs["entities"] == ("plate", "pink_mug")
 
 
+def test_safe_height_keeps_entities_the_spec_lists_even_its_own_reference() -> None:
+    # regression: a listed placement reference was dropped silently, so "keep clear of the
+    # mug" compiled to no clause at all
+    data = load("01_red_cube_left_of_mug.json")
+    data["subtasks"][1]["constraints"].append(
+        {"kind": "safe_height", "applies_to": ["pink_mug"], "clearance": "3 cm"})
+    place = compile_plan(data, CATALOG, SCENE).subtasks[1]
+    inst = place.channels["safe_end_effector"]
+    assert inst.kwargs["entities"] == ("pink_mug",) and inst.kwargs["clearance"] == 0.03
+    assert "G[0,400](safe_end_effector >= 0)" in str(place.formula)
+
+
 def test_deterministic() -> None:
     a = compiled("14_sort_cubes_into_bowls.json")
     b = compiled("14_sort_cubes_into_bowls.json")

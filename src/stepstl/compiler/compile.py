@@ -188,9 +188,16 @@ def _window(rs: ResolvedSubtask, by_kind: dict[str, list[ResolvedConstraint]], d
 
 
 def _safe_entities(c: ResolvedConstraint, scene: Scene, own: set[str]) -> tuple[str, ...]:
-    pool = c.entities or tuple(
-        e.name for e in scene.entities if e.role in (Role.SUPPORT, Role.MANIPULATED)
-    )
+    """Entities a safe_height constraint keeps clear of.
+
+    Listed entities are kept as listed -- a placement reference the arm must pass beside (the
+    mug to put a cube 8 cm left of) is exactly what the constraint is for; the predicate skips
+    the held object itself. Without a list, every support and manipulated entity except the
+    subtask's own objects (the thing moved, the reference it goes on or next to).
+    """
+    if c.entities:
+        return tuple(c.entities)
+    pool = (e.name for e in scene.entities if e.role in (Role.SUPPORT, Role.MANIPULATED))
     return tuple(n for n in pool if n not in own)
 
 
