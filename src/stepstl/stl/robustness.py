@@ -308,12 +308,15 @@ def robustness(phi: Formula, trace: Any, t: int = 0) -> float | np.ndarray:
 
 def _window(phi: Formula, trace: Any, t: object) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
     """The samples t .. t + horizon(phi) of the signals phi reads, validated, and their shape."""
-    _, shape = as_signals(trace, sorted(phi.signals()), window=(0, 0))
-    t = _check_t(t, shape[-1])
     hrz = horizon(phi)
-    stop = shape[-1] if math.isinf(hrz) else min(shape[-1], t + int(hrz) + 1)
-    window, _ = as_signals(trace, sorted(phi.signals()), window=(t, stop))
-    return window, shape[:-1] + (stop - t,)
+
+    def span(n: int) -> tuple[int, int]:
+        start = _check_t(t, n)
+        return start, n if math.isinf(hrz) else min(n, start + int(hrz) + 1)
+
+    window, shape = as_signals(trace, sorted(phi.signals()), window=span)
+    start, stop = span(shape[-1])
+    return window, shape[:-1] + (stop - start,)
 
 
 def satisfies(phi: Formula, trace: Any, t: int = 0) -> bool | np.ndarray:

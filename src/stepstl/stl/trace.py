@@ -10,7 +10,7 @@ A trace is any of:
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -34,15 +34,18 @@ def available_names(trace: Any) -> list[str]:
 
 
 def as_signals(
-    trace: Any, names: Iterable[str], window: tuple[int, int | None] | None = None
+    trace: Any,
+    names: Iterable[str],
+    window: Callable[[int], tuple[int, int]] | None = None,
 ) -> tuple[dict[str, np.ndarray], tuple[int, ...]]:
     """Extract and validate the signals ``names`` from ``trace``.
 
     Args:
         trace: see the module docstring.
         names: the signals to extract.
-        window: ``(start, stop)`` steps to keep (stop None: to the end); only those samples are
-            checked for NaN, so reading a short window of a long trace stays cheap.
+        window: given the number of samples N, returns the ``(start, stop)`` steps to keep (it
+            may raise to reject N); only those samples are checked for NaN, so reading a short
+            window of a long trace stays cheap.
 
     Returns:
         ``(signals, shape)``: float64 arrays keyed by name and the shape of the full trace
@@ -98,8 +101,8 @@ def as_signals(
         raise TraceError("the trace is empty (0 samples); robustness needs at least one sample")
     start = 0
     if window is not None:
-        start = window[0]
-        out = {name: arr[..., window[0] : window[1]] for name, arr in out.items()}
+        start, stop = window(shape[-1])
+        out = {name: arr[..., start:stop] for name, arr in out.items()}
     for name, arr in out.items():
         # min and max propagate NaN and expose inf without a temporary mask array
         if arr.size and not (np.isfinite(arr.min()) and np.isfinite(arr.max())):
