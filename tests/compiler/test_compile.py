@@ -38,15 +38,17 @@ def test_seconds_to_steps_and_anchors() -> None:
     assert (place.window.lo, place.window.hi, place.window.anchor) == (250, 400, "task")
     assert str(place.formula) == (
         "F[250,400]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
-        "G[0,400](avoid.stove >= 0)"
+        "G[0,400](clear_of.red_cube.pink_mug >= 0) & G[0,400](avoid.stove >= 0)"
     )
-    assert [c.anchor for c in place.clauses] == [TASK, TASK]
+    assert [c.kind for c in place.clauses] == ["goal", "guard", "avoid"]
+    assert [c.anchor for c in place.clauses] == [TASK, TASK, TASK]
     assert place.horizon == 400
 
 
 def test_provenance_points_at_words_and_paths() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
-    goal, avoid = place.clauses
+    goal, guard, avoid = place.clauses
+    assert (guard.kind, guard.scope) == ("guard", "skill")
     assert (goal.kind, goal.source, goal.scope) == ("goal", "$.subtasks[1].constraints[0]", "skill")
     assert goal.words == "put the red cube 8 cm left of the pink mug (within 5 to 8 seconds)"
     assert (avoid.kind, avoid.source, avoid.scope, avoid.words) == (
@@ -59,7 +61,7 @@ def test_generated_words_when_spec_has_no_text() -> None:
     data["subtasks"][1]["constraints"][0].pop("text")
     place = compile_plan(data, CATALOG, SCENE).subtasks[1]
     assert place.clauses[0].words.endswith("(between 5 and 8 s from task start)")
-    assert place.clauses[1].words == "avoid stove by 0.05 m"
+    assert place.clauses[2].words == "avoid stove by 0.05 m"
 
 
 def test_channels_map_to_predicate_instances() -> None:
@@ -69,6 +71,8 @@ def test_channels_map_to_predicate_instances() -> None:
             "at_offset", subject="red_cube", reference="pink_mug", offset=(-0.08, 0, 0),
             tolerance=0.02, planar=True),
         "released.red_cube": instance("released", object="red_cube"),
+        "clear_of.red_cube.pink_mug": instance(
+            "clear_of", subject="red_cube", entity="pink_mug", margin=0.005),
         "avoid.stove": instance("avoid", obstacle="stove", margin=0.05),
     }
 
@@ -86,14 +90,14 @@ def test_formula_at_shifts_task_anchored_windows_only() -> None:
     pick, place = compiled("01_red_cube_left_of_mug.json").subtasks
     assert str(place.formula_at(150)) == (
         "F[100,250]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
-        "G[0,250](avoid.stove >= 0)"
+        "G[0,250](clear_of.red_cube.pink_mug >= 0) & G[0,250](avoid.stove >= 0)"
     )
     assert str(place.formula_at(300)) == (
         "F[0,100]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
-        "G[0,100](avoid.stove >= 0)"
+        "G[0,100](clear_of.red_cube.pink_mug >= 0) & G[0,100](avoid.stove >= 0)"
     )
     late = place.formula_at(401)
-    assert late.args == (Not(TRUE), TRUE)
+    assert late.args == (Not(TRUE), TRUE, TRUE)
     assert pick.formula_at(500) == pick.formula  # subtask-anchored: unchanged
     with pytest.raises(ValueError, match="start_step must be >= 0"):
         place.formula_at(-1)
@@ -252,5 +256,28 @@ def test_clause_readings_paraphrase_the_formula() -> None:
     assert [c.reading for c in place.clauses] == [
         "at some time in 5..8 s from task start: red_cube at pink_mug + (-0.08, 0, 0) m and "
         "red_cube released",
+        "throughout 0..8 s from task start: red_cube clear of pink_mug",
         "throughout 0..8 s from task start: avoid stove by 0.05 m",
     ]
+
+
+def test_place_beside_a_reference_guards_it_but_not_a_place_onto_it() -> None:
+    beside = compiled("01_red_cube_left_of_mug.json").subtasks[1]
+    guard = [c for c in beside.clauses if c.kind == "guard"]
+    assert len(guard) == 1 and "clear_of.red_cube.pink_mug" in str(guard[0].formula)
+    inst = beside.channels["clear_of.red_cube.pink_mug"]
+    # 8 cm from the mug's centre, the cube's footprint (2.83 cm) and the mug's (4 cm) leave 1.2 cm
+    assert inst.kwargs["margin"] == 0.005
+    onto = {"instruction": "put the red cube on the plate", "subtasks": [
+        {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick"},
+        {"skill": "place", "params": {"object": "red_cube", "reference": "plate"},
+         "description": "place on the plate"}]}
+    assert not [c for c in compile_plan(onto, CATALOG, SCENE).subtasks[1].clauses
+                if c.kind == "guard"]
+    near = {"instruction": "put the red cube 5 cm left of the mug", "subtasks": [
+        {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick"},
+        {"skill": "place", "params": {"object": "red_cube", "reference": "pink_mug",
+                                      "offset": [-0.05, 0, 0]}, "description": "beside"}]}
+    # 5 cm leaves no room between the footprints (circumscribed): no guard to contradict the goal
+    assert not [c for c in compile_plan(near, CATALOG, SCENE).subtasks[1].clauses
+                if c.kind == "guard"]

@@ -24,6 +24,7 @@ INSTANCES = {
                           offset=(-0.08, 0.0, 0.0)),
     "in_region": instance("in_region", subject="red_cube", region="tray", margin=0.01),
     "avoid": instance("avoid", obstacle="stove", margin=0.05),
+    "clear_of": instance("clear_of", subject="red_cube", entity="pink_mug", margin=0.005),
     "holding": instance("holding", object="green_cube"),
     "released": instance("released", object="green_cube"),
     "above": instance("above", subject="red_cube", reference="blue_cube", clearance=0.01),
@@ -104,6 +105,21 @@ def test_at_offset_rebinds_to_live_pose() -> None:
     assert float(inst.evaluate(held, SCENE)) == pytest.approx(0.02, abs=1e-5)
     moved = SCENE.with_poses({"pink_mug": Pose((mug[0] + 0.1, mug[1], mug[2]))})
     assert float(inst.evaluate(held, moved)) == pytest.approx(0.02 - 0.1, abs=1e-5)
+
+
+def test_clear_of_measures_the_subject_footprint_only() -> None:
+    mug = SCENE.get("pink_mug")
+    cube = SCENE.get("red_cube").geometry.radius
+    inst = instance("clear_of", subject="red_cube", entity="pink_mug", margin=0.005)
+    # carried: the cube is at the end effector, 8 cm left of the mug's centre, 30 cm up
+    p = (mug.position[0] - 0.08, mug.position[1], 0.3)
+    expected = 0.08 - mug.geometry.radius - cube - 0.005
+    assert float(inst.evaluate(_one(p, held="red_cube"), SCENE)) == pytest.approx(expected, abs=1e-6)
+    # not carried: the cube's own pose counts and the gripper's position does not
+    on_table = SCENE.get("red_cube").position
+    d = float(np.hypot(on_table[0] - mug.position[0], on_table[1] - mug.position[1]))
+    assert float(inst.evaluate(_one(p), SCENE)) == pytest.approx(
+        d - mug.geometry.radius - cube - 0.005, abs=1e-6)
 
 
 def test_avoid_counts_the_held_object() -> None:

@@ -208,6 +208,11 @@ class LinearizedConfig:
             within reach, and a cold round every step would be wasted.
         retry_presample, retry_explore_iters, retry_starts: a second, larger cold round run
             only when the first finds no certified plan (``retry_starts = 0``: none).
+        floor_weight: weight, in the merit that accepts steps, of the least changeable piece
+            (the LP's own bottleneck over predicted samples) (>= 0). When the exact robustness
+            is capped by a recorded sample -- a past near-miss of an avoidance keeps
+            ``G(avoid)`` at its old minimum -- every plan ties on it and only this term lets
+            the plan keep climbing toward the goal.
         keep_satisfied: add ``piece_i >= min(piece_i(u0), keep_margin)`` for every active piece
             that holds at u0, so a step that lifts the bottleneck never breaks a constraint that
             holds (without it the LP may trade a satisfied avoidance for progress toward a
@@ -228,6 +233,7 @@ class LinearizedConfig:
     knots: int = 6
     slack_weight: float = 1e3
     spread_weight: float = 1e-3
+    floor_weight: float = 0.0
     stall: int = 2
     explore_iters: int = 8
     warm_fallback: bool = False
@@ -251,6 +257,7 @@ class LinearizedConfig:
             raise ControlError("LinearizedConfig.knots must be 0 or >= 2, got 1")
         _pos(self.slack_weight, "LinearizedConfig.slack_weight")
         _pos(self.spread_weight, "LinearizedConfig.spread_weight", zero_ok=True)
+        _pos(self.floor_weight, "LinearizedConfig.floor_weight", zero_ok=True)
         _count(self.stall, "LinearizedConfig.stall")
         _count(self.explore_iters, "LinearizedConfig.explore_iters", minimum=0)
         _pos(self.keep_margin, "LinearizedConfig.keep_margin", zero_ok=True)
@@ -277,6 +284,7 @@ class LinearizedOptimizer:
         if not isinstance(config, LinearizedConfig):
             raise ControlError(f"expected a LinearizedConfig, got {type(config).__name__}")
         self.config = config
+        self._delta: float | None = None  # the trust region the last solve ended with
         self._linprog = require_package(
             "scipy.optimize", extra="torch", purpose="the 'slp' MPC optimizer (HiGHS LPs)"
         ).linprog
@@ -337,6 +345,10 @@ class LinearizedOptimizer:
             if key in rows:
                 continue
             grad = sum(Jz[name][k] * coef for name, coef in pred.terms) * (pred.sign * sign)
+            if not np.any(grad):
+                # a piece no action moves (a signal the model holds constant): as a row it would
+                # only cap r, and with r capped every step ties and the tie-break alone steers
+                continue
             rows[key] = (grad, sign * float(values[pred][min(t, N - 1)]))
         if not rows:
             return None
@@ -395,7 +407,7 @@ class LinearizedOptimizer:
                             method="highs")
         if res.status != 0 or res.x is None:
             return None
-        return res.x[:nu].reshape(H, m), lift
+        return res.x[:nu].reshape(H, m), (lift, list(rows))
 
     @staticmethod
     def _lifted(rows: dict) -> list:
@@ -404,34 +416,47 @@ class LinearizedOptimizer:
         return bad or list(rows)
 
     # -- the loop -----------------------------------------------------------------------------
-    def _merit(self, problem: Problem, plans: Tensor, pieces: list) -> tuple[np.ndarray, Evaluation]:
-        """Exact J minus lambda * spread_weight * mean of the given pieces, for plans ``(B, H, m)``.
+    def _merit(self, problem: Problem, plans: Tensor, pieces: list,
+               floor: list = ()) -> tuple[np.ndarray, Evaluation]:
+        """Exact J minus lambda * (spread_weight * mean of ``pieces`` + floor_weight * min of
+        ``floor``), for plans ``(B, H, m)``.
 
         The LP maximizes the bottleneck plus the tie-break; accepting steps by this merit (rather
         than by J alone) lets a step count that lifts the other pieces while the bottleneck
         is capped, e.g. moving around an obstacle that blocks the straight way to a goal.
         """
         ev = problem.exact(plans)
-        w = self.config.spread_weight
-        if w == 0 or not pieces:
+        w, wf = self.config.spread_weight, self.config.floor_weight
+        pieces = pieces if w > 0 else []
+        floor = floor if wf > 0 else []
+        if not pieces and not floor:
             return ev.objective, ev
         with torch.no_grad():
             states = problem.rollout(plans)
             trace = {k: v.numpy() for k, v in problem.trace(states, plans).items()}
         cache: dict = {}
-        total = np.zeros(plans.shape[0])
-        for pred, t, sign in pieces:
+
+        def value(pred, t, sign):
             vals = cache.get(pred)
             if vals is None:
                 vals = cache[pred] = predicate_values(pred, trace)
-            total += sign * vals[:, t]
-        spread = total / len(pieces)
-        return ev.objective - problem.cost.robustness_weight * w * spread, ev
+            return sign * vals[:, t]
 
-    def _descend(self, problem: Problem, u: Tensor, iters: int, best: _Best) -> int:
+        merit = ev.objective.copy()
+        lam = problem.cost.robustness_weight
+        if pieces:
+            merit -= lam * w * sum(value(*p) for p in pieces) / len(pieces)
+        if floor:
+            merit -= lam * wf * np.min(np.stack([value(*p) for p in floor]), axis=0)
+        return merit, ev
+
+    def _descend(self, problem: Problem, u: Tensor, iters: int, best: _Best,
+                 delta: float | None = None) -> int:
+        """LP iterations from plan ``u``, starting with trust region ``delta`` (default the
+        configured one); the final trust region is left in ``self._delta``."""
         cfg = self.config
         best.offer(u[None], problem.exact(u[None]))
-        delta = cfg.trust_region
+        delta = cfg.trust_region if delta is None else delta
         done = 0
         stalled = 0
         alphas = torch.tensor([0.0, 1.0, 0.5, 0.25, 0.1], dtype=problem.dtype)
@@ -444,10 +469,10 @@ class LinearizedOptimizer:
                 delta *= 0.5
                 stalled += 1
                 continue
-            du, pieces = found
+            du, (pieces, floor) = found
             step = torch.as_tensor(du, dtype=problem.dtype)
             cand = problem.clamp(u[None] + alphas[:, None, None] * step[None])
-            merit, ev = self._merit(problem, cand, [(p, k, sg) for (p, k, sg) in pieces])
+            merit, ev = self._merit(problem, cand, pieces, floor)
             best.offer(cand[1:], _slice(ev, 1))
             i = 1 + int(np.argmin(merit[1:]))
             if merit[i] < merit[0] - cfg.tol * max(1.0, abs(merit[0])):
@@ -458,6 +483,7 @@ class LinearizedOptimizer:
             else:
                 delta *= 0.5
                 stalled += 1
+        self._delta = delta
         return done
 
     @torch.no_grad()
@@ -493,7 +519,13 @@ class LinearizedOptimizer:
                     f"{problem.dynamics.action_dim}), got {arr.shape}"
                 )
             u = problem.clamp(torch.as_tensor(arr, dtype=problem.dtype)[None])[0]
-            iterations += self._descend(problem, u, cfg.warm_iters, best)
+            # the trust region carries over between warm solves (growing by half toward the
+            # configured one at each call, so a rejected step still nets a shrink), so that a
+            # linearization too coarse for the configured step is not retried at full size
+            # every control step
+            start = self._delta if self._delta is not None else cfg.trust_region
+            iterations += self._descend(problem, u, cfg.warm_iters, best,
+                                        min(cfg.trust_region, 1.5 * start))
             if best.certified or not cfg.warm_fallback:
                 return best.output(iterations)
             # a disturbance or a new observation broke the shifted plan: one cold round

@@ -389,6 +389,25 @@ def _avoid(ops, state, scene, *, obstacle, margin):
 
 
 @_register(
+    "clear_of",
+    "A subject (an object, carried or not) stays out of another entity's footprint: "
+    "|p_subject - c|_xy - r_entity - r_subject - margin (m). The place skill guards the "
+    "reference it sets an object beside with it, so the carried object is not pushed into it.",
+    (
+        _SUBJECT,
+        ParamSpec("entity", "entity", "the entity to stay clear of", required=True),
+        ParamSpec("margin", "length", "extra clearance beyond touching, m", 0.0),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _clear_of(ops, state, scene, *, subject, entity, margin):
+    like = state.ee_position
+    ent = scene.get(entity)
+    d = _dist_xy(ops, _position(ops, subject, state, scene), ops.const(ent.position, like))
+    return d - ops.const(ent.geometry.radius + _footprint(subject, scene) + margin, like)
+
+
+@_register(
     "holding",
     "The object is in the gripper: +tolerance when held; otherwise -(tolerance + |p_ee - "
     "p_object|), which pulls the end effector toward the object (m).",

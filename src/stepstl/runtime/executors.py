@@ -71,7 +71,7 @@ class MpcExecutorConfig:
     action_weight: float = 1e-3
     beta: float = 200.0
     grasp_distance: float = 0.012
-    release_margin: float = 0.01
+    release_margin: float = 0.005
     yaw_rate: float = 1.8
     home_yaw: float = 0.0
     seed: int = 0
@@ -113,6 +113,7 @@ class MpcExecutor:
             cost=CostConfig(robustness_weight=c.robustness_weight,
                             action_weight=c.action_weight, beta=c.beta),
             linearized=LinearizedConfig(warm_iters=1, trust_region=0.5, spread_weight=0.05,
+                                        floor_weight=1.0,
                                         keep_margin=0.005),
         )
 
@@ -149,10 +150,13 @@ class MpcExecutor:
             out = dict(subtask.signals(rs, scene))
             # Releasing is the gripper's discrete action, not the planner's: the model assumes it
             # happens (as it will once the placement holds), so that the placement channels, not
-            # a constant -tolerance, decide the plan.
+            # a constant -tolerance, decide the plan. The current sample (index 0) keeps its
+            # real value: it is what the MPC records as the past, and a past that pretended the
+            # object was already let go would count an old near-miss as the goal reached.
             for name in release:
                 tol = float(subtask.channels[name].kwargs["tolerance"])
-                out[name] = torch.full_like(out[name], tol)
+                assumed = torch.full_like(out[name], tol)
+                out[name] = torch.cat([out[name][..., :1], assumed[..., 1:]], dim=-1)
             return out
 
         return signals
@@ -186,12 +190,25 @@ class MpcExecutor:
 
     def _yaw_rate(self, scene: Scene, state: RobotState,
                   subtask: PlanSubtask) -> tuple[float, float]:
-        """Yaw rate toward the jaws' grasp yaw, and the alignment margin (rad, >= 0: aligned)."""
+        """Yaw rate toward the tool's wanted yaw, and the alignment margin (rad, >= 0: aligned).
+
+        Picking: the jaws turn onto the object's faces. Placing beside a reference (a nonzero
+        planar offset): the palm, long along the jaw axis (11.6 x 4.4 cm on the simulated arm),
+        turns its long side across the offset direction, so that the narrow side faces the
+        reference -- a cube set 2 cm from a mug's side would otherwise have the palm land on
+        the mug.
+        """
         obj = self._pick_target(state, subtask)
-        if obj is None:
-            return 0.0, 0.0
-        period = math.pi / 2 if scene.get(obj).geometry.shape == "box" else 2 * math.pi
-        oyaw = scene.get(obj).pose.yaw
+        if obj is not None:
+            period = math.pi / 2 if scene.get(obj).geometry.shape == "box" else 2 * math.pi
+            oyaw = scene.get(obj).pose.yaw
+        else:
+            m = subtask.motion
+            if (m is None or m.reference is None or state.held is None
+                    or math.hypot(m.offset[0], m.offset[1]) < 1e-6):
+                return 0.0, 0.0
+            period = math.pi  # the palm is symmetric under a half turn
+            oyaw = math.atan2(m.offset[1], m.offset[0]) + math.pi / 2
         target = oyaw + round((self.yaw - oyaw) / period) * period
         err = target - self.yaw
         rate = float(np.clip(err / self.dt, -self.config.yaw_rate, self.config.yaw_rate))

@@ -9,6 +9,8 @@ for ``h`` seconds, ``G[0,d](goal)`` for maintaining skills (``wait``).
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -344,12 +346,25 @@ def _placement(params: Mapping[str, Any], scene: Scene, ref_key: str) -> Atom:
     )
 
 
+#: Clearance the place skill keeps between the carried object and a reference it is set beside.
+BESIDE_MARGIN = 0.005
+
+
 def _place_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
-    obj = params["object"]
+    obj, ref, off = params["object"], params["reference"], params["offset"]
+    guards = ()
+    # Set beside the reference (the target's footprint clear of it): the object must not be
+    # carried into the reference on the way, which would push it and drag the target along.
+    gap = math.hypot(off[0], off[1]) - scene.get(ref).geometry.radius - scene.get(obj).geometry.radius
+    if gap > 0:
+        margin = min(BESIDE_MARGIN, 0.5 * gap)
+        guards = (Atom(instance("clear_of", subject=obj, entity=ref, margin=margin),
+                       f"{obj} clear of {ref}"),)
     return SkillGoal(
         obj,
         spatial=(_placement(params, scene, "reference"),),
         conditions=(Atom(instance("released", object=obj), f"{obj} released"),),
+        guards=guards,
     )
 
 
