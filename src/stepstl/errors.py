@@ -168,3 +168,43 @@ def fresh_output(path, *, overwrite: bool = False):
 class RuntimeLoopError(StepError, RuntimeError):
     """The System 1 execution loop was configured or driven wrongly (missing executor, a
     replanning setting without a recall handler, an environment returning bad samples)."""
+
+
+class PlannerError(StepError, ValueError):
+    """System 2 could not produce a usable task spec."""
+
+
+class FormalizationError(PlannerError):
+    """The offline formalizer could not map an instruction onto the catalog.
+
+    Attributes:
+        instruction: the instruction as given.
+        unmapped: the words (or phrases) it could not map, in order of appearance.
+    """
+
+    def __init__(self, message: str, *, instruction: str = "", unmapped: tuple[str, ...] = ()) -> None:
+        self.instruction = instruction
+        self.unmapped = tuple(unmapped)
+        super().__init__(message)
+
+
+class EntityReferenceError(PlannerError, LookupError):
+    """A phrase such as "the red cup" matches no entity of the scene, or several.
+
+    Attributes:
+        phrase: the words of the reference.
+        candidates: entity names it matched (empty: none).
+    """
+
+    def __init__(self, message: str, *, phrase: str = "", candidates: tuple[str, ...] = ()) -> None:
+        self.phrase = phrase
+        self.candidates = tuple(candidates)
+        super().__init__(message)
+
+
+class LLMError(PlannerError):
+    """The language-model endpoint failed: connection, timeout, rate limit or a bad reply."""
+
+
+class ReplanError(PlannerError):
+    """Replanning gave up: the budget is spent or the planner's answers never validated."""

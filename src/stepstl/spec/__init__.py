@@ -2,7 +2,7 @@
 
 from stepstl.spec.issues import Issue, format_issues
 from stepstl.spec.schema import (
-    Avoid, Constraint, Deadline, GoalPosition, HoldFor, NotBefore, SafeHeight, SpeedLimit, Subtask,
+    Avoid, Constraint, Deadline, GoalPosition, HoldFor, NotBefore, Revision, SafeHeight, SpeedLimit, Subtask,
     TaskSpec, TimeWindow, task_spec_json_schema,
 )
 from stepstl.spec.validate import (
@@ -11,7 +11,7 @@ from stepstl.spec.validate import (
 
 __all__ = [
     "Avoid", "Constraint", "Deadline", "GoalPosition", "HoldFor", "Issue", "NotBefore",
-    "ResolvedConstraint", "ResolvedSpec", "ResolvedSubtask", "SafeHeight", "SpeedLimit",
+    "ResolvedConstraint", "Revision", "ResolvedSpec", "ResolvedSubtask", "SafeHeight", "SpeedLimit",
     "Subtask", "TaskSpec", "TimeWindow", "format_issues", "resolve", "task_spec_json_schema",
     "validate",
 ]

@@ -122,6 +122,16 @@ class Subtask(_Model):
     executor: Executor | None = Field(None, description="override the skill's default executor")
 
 
+class Revision(_Model):
+    """One targeted change a planner made while repairing a spec after a recall."""
+
+    path: StrictStr = Field(description="JSON path, in this spec, of the changed value "
+                            "(e.g. $.subtasks[0].constraints[1].clearance)")
+    old: Any = Field(None, description="the value before the change (null: added)")
+    new: Any = Field(None, description="the value after the change (null: removed)")
+    reason: StrictStr = Field(description="why, citing the feedback (constraint, margin, step)")
+
+
 class TaskSpec(_Model):
     """A whole task: ordered subtasks and global constraints."""
 
@@ -129,6 +139,9 @@ class TaskSpec(_Model):
     subtasks: list[Subtask] = Field(min_length=1, description="one subtask per atomic skill")
     constraints: list[Constraint] = Field(
         default_factory=list, description="global constraints, active in every subtask"
+    )
+    revisions: list[Revision] = Field(
+        default_factory=list, description="changes made by a repair after a recall, oldest first"
     )
 
     def to_json(self) -> str:
