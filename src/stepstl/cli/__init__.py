@@ -14,7 +14,8 @@ import sys
 from stepstl.errors import StepError
 
 # Modules providing subcommands, in the order they appear in --help.
-_COMMAND_MODULES = ("stepstl.cli.monitor", "stepstl.cli.spec", "stepstl.cli.run", "stepstl.cli.sim")
+_COMMAND_MODULES = ("stepstl.cli.plan", "stepstl.cli.monitor", "stepstl.cli.spec",
+                    "stepstl.cli.run", "stepstl.cli.sim")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -218,4 +218,4 @@ def run(args: argparse.Namespace) -> int:
     return 0 if status is Status.SATISFIED else 1
 
 
-__all__ = ["register", "read_trace", "run"]
+__all__ = ["read_trace", "register", "run"]

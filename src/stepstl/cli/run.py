@@ -96,11 +96,65 @@ def _fresh_dir(out: Path, force: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
-def _run_spec(args: argparse.Namespace) -> int:
-    from stepstl.compiler import compile_plan
-    from stepstl.errors import SpecError, require_package
+def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace,
+            recall: Any = None) -> Any:
+    """Run ``plan`` in ``env`` (already reset) with MPC and the monitor, and write the report.
+
+    ``args`` supplies ``force``, ``seed``, ``max_steps``, ``no_video``, ``quiet`` (and
+    optionally ``max_recalls``); ``recall``
+    is the recall handler (a :class:`stepstl.runtime.Replanner` for ``stepstl run``). Prints the
+    outcome per subtask and the files written; returns the episode.
+    """
+    from stepstl.errors import require_package
     from stepstl.runtime import MpcExecutor, RunConfig, read_history, run
     from stepstl.runtime.report import write_report
+
+    video = None
+    if not args.no_video:
+        from stepstl.sim.recorder import VideoRecorder
+
+        video = VideoRecorder(env, cameras=("front",), size=(320, 240), every=2)
+        video.capture()
+    bar = None
+    if not args.quiet:
+        tqdm = require_package("tqdm", extra="sim", purpose="the progress bar")
+        bar = tqdm.tqdm(total=None, file=sys.stderr, leave=True,
+                        bar_format="{desc}: {n_fmt} steps [{elapsed}, {rate_fmt}{postfix}]",
+                        unit="step", disable=not sys.stderr.isatty())
+    history = out / HISTORY_JSONL
+    config = RunConfig(history_path=history, overwrite=args.force, max_steps=args.max_steps,
+                       max_recalls=getattr(args, "max_recalls", RunConfig.max_recalls))
+    executor = _Progress(MpcExecutor(dt=plan.dt), bar, len(plan.subtasks), args.max_steps)
+    try:
+        episode = run(plan, _Filmed(env, video), {"mpc": executor}, config=config,
+                      seed=args.seed, reset=False, recall=recall)
+    finally:
+        if bar is not None:
+            bar.close()
+    video_path = None
+    if video is not None:
+        video_path = video.save(out / VIDEO_MP4, overwrite=args.force)
+    page = write_report(out, episode.plan, scene, read_history(history), episode,
+                        video_path=video_path, history_path=history, overwrite=args.force)
+    print(f"{episode.status.value}: {episode.steps} steps; report {page}")
+    for o in episode.outcomes:
+        print(f"  subtask {o.index} {o.skill}: {o.status.value} (steps {o.start_step}-"
+              f"{o.end_step}, robustness {o.robustness:.4g})")
+    for e in episode.events:
+        if e.kind.value == "replan":
+            print(f"  replanned at step {e.step}: {e.detail}")
+            for r in e.data.get("revisions", []):
+                print(f"    {r['path']}: {r['old']} -> {r['new']} ({r['reason']})")
+    if episode.feedback is not None:
+        print(f"  feedback: {episode.feedback.text()}")
+    for p in sorted(out.iterdir()):
+        print(f"  {p.name}")
+    return episode
+
+
+def _run_spec(args: argparse.Namespace) -> int:
+    from stepstl.compiler import compile_plan
+    from stepstl.errors import SpecError
     from stepstl.sim import make_env
     from stepstl.skills import default_catalog
 
@@ -118,42 +172,7 @@ def _run_spec(args: argparse.Namespace) -> int:
         env.reset(seed=args.seed)
         scene = env.observe()
         plan = compile_plan(text, default_catalog(), scene)
-        video = None
-        if not args.no_video:
-            from stepstl.sim.recorder import VideoRecorder
-
-            video = VideoRecorder(env, cameras=("front",), size=(320, 240), every=2)
-            video.capture()
-        bar = None
-        if not args.quiet:
-            tqdm = require_package("tqdm", extra="sim", purpose="the progress bar")
-            bar = tqdm.tqdm(total=None, file=sys.stderr, leave=True,
-                            bar_format="{desc}: {n_fmt} steps [{elapsed}, {rate_fmt}{postfix}]",
-                            unit="step", disable=not sys.stderr.isatty())
-        history = out / HISTORY_JSONL
-        config = RunConfig(history_path=history, overwrite=args.force,
-                           max_steps=args.max_steps)
-        executor = _Progress(MpcExecutor(dt=plan.dt), bar, len(plan.subtasks), args.max_steps)
-        try:
-            episode = run(plan, _Filmed(env, video), {"mpc": executor}, config=config,
-                          seed=args.seed, reset=False)
-        finally:
-            if bar is not None:
-                bar.close()
-        video_path = None
-        if video is not None:
-            video_path = video.save(out / VIDEO_MP4, overwrite=args.force)
+        episode = execute(plan, env, scene, out, args)
     finally:
         env.close()
-
-    page = write_report(out, episode.plan, scene, read_history(history), episode,
-                        video_path=video_path, history_path=history, overwrite=args.force)
-    print(f"{episode.status.value}: {episode.steps} steps; report {page}")
-    for o in episode.outcomes:
-        print(f"  subtask {o.index} {o.skill}: {o.status.value} (steps {o.start_step}-"
-              f"{o.end_step}, robustness {o.robustness:.4g})")
-    if episode.feedback is not None:
-        print(f"  feedback: {episode.feedback.text()}")
-    for p in sorted(out.iterdir()):
-        print(f"  {p.name}")
     return 0 if episode.succeeded else 1

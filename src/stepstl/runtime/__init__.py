@@ -31,10 +31,11 @@ from stepstl.runtime.loop import (
     run,
 )
 from stepstl.runtime.records import Event, EventKind, Feedback, HistoryRecord, Reason
+from stepstl.runtime.replan import Attempt, Replanner
 
 __all__ = [
-    "COMPLETION", "ON_SATISFIED", "Env", "Episode", "EpisodeStatus", "Event", "EventKind",
+    "Attempt", "COMPLETION", "ON_SATISFIED", "Env", "Episode", "EpisodeStatus", "Event", "EventKind",
     "Executor", "Feedback", "HistoryLog", "HistoryRecord", "MpcExecutor", "MpcExecutorConfig",
-    "Reason", "Recall", "RecallHandler", "RunConfig", "SubtaskOutcome", "SubtaskStatus",
+    "Reason", "Recall", "RecallHandler", "Replanner", "RunConfig", "SubtaskOutcome", "SubtaskStatus",
     "SwitchRule", "Switcher", "clause_formulas", "clause_labels", "read_history", "run",
 ]

@@ -383,9 +383,14 @@ def run(plan: Plan, env: Env, executors: Mapping[str, Executor] | None = None, *
                         context = history.tail(config.history_length - 1) + (now,)
                         new_plan = _ask(recall, Recall(fb, plan, context, failures + completions))
                     if new_plan is not None:
-                        pending.append(Event(EventKind.REPLAN, t, i,
-                                             f"continuing with a new plan of "
-                                             f"{len(new_plan.subtasks)} subtasks"))
+                        pending.append(Event(
+                            EventKind.REPLAN, t, i,
+                            f"continuing with a new plan of {len(new_plan.subtasks)} subtasks",
+                            {"subtasks": [f"{s.skill}: {s.description}"
+                                          for s in new_plan.subtasks],
+                             "formulas": [str(s.formula) for s in new_plan.subtasks],
+                             # a planner-backed handler says what it changed and why
+                             "revisions": list(getattr(recall, "last_revisions", []))}))
                 history.append(_record(t, plan.dt, i, k, sub, name, scene, state, z, active,
                                        pending))
                 events.extend(pending)

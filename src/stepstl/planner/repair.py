@@ -1,0 +1,285 @@
+"""Targeted plan repair from structured STL feedback (the offline formalizer's recall answer).
+
+Given a recall -- the previous spec, how many of its subtasks completed, and the Feedback
+(violated clause with its ``source`` path in the spec, robustness margin, step, robot state and
+a scene snapshot) -- :func:`repair` returns the *remaining* task with the smallest change that
+addresses the feedback, and lists every change in ``spec.revisions``:
+
+================================  =====================================================
+feedback                          change
+================================  =====================================================
+``safe_height`` violated          raise that constraint's clearance by the violated margin
+                                  (threshold - margin) plus ``SAFETY``
+``avoid`` violated                widen that constraint's margin the same way
+a completed subtask undone        redo it first: an object it placed or stacked is no
+(the snapshot shows its goal      longer there (a knocked-over stack): its pick and its
+no longer holds)                  placement are re-inserted, re-targeted to live poses
+the object to place is not held   insert a pick of it before the failed subtask
+(dropped)
+a goal timed out / other clause   retry the failed subtask as it was (entity references
+                                  re-bind to the newly observed poses at run time)
+a task-anchored window is over    :class:`~stepstl.errors.ReplanError`: the instruction's
+                                  timing can no longer be met, and changing it would change
+                                  what the user asked for
+================================  =====================================================
+
+Only the failed subtask (and what it depends on) is touched; every other subtask and every
+other parameter is left exactly as it was -- the seed's point that structured feedback allows a
+targeted correction, where scalar feedback invites re-generating the whole plan.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from stepstl.errors import PlannerError, ReplanError, StepError
+from stepstl.planner.base import PlanRequest
+from stepstl.skills.units import UnitProblem, quantity
+from stepstl.spec import Revision, Subtask, TaskSpec, validate
+from stepstl.spec.issues import format_issues
+
+#: Added on top of the violated margin when a clearance or avoidance margin is raised, m.
+SAFETY = 0.02
+
+_CONSTRAINT_PATH = re.compile(r"^\$(?:\.subtasks\[(\d+)\])?\.constraints\[(\d+)\]$")
+_PLACING = ("place", "stack", "push")
+
+
+def repair(request: PlanRequest) -> TaskSpec:
+    """The remaining task of ``request.recall``, repaired for its feedback (see the module doc).
+
+    Raises:
+        PlannerError: the request carries no recall feedback.
+        ReplanError: the feedback cannot be answered by a targeted change (a task-anchored time
+            window already over), or the repaired spec does not validate.
+    """
+    ctx = request.recall
+    if ctx is None or ctx.feedback is None:
+        raise PlannerError("repair needs a recall with feedback (request.recall.feedback)")
+    fb = ctx.feedback
+    prev = ctx.previous
+    done = ctx.completed
+    if not 0 <= fb.subtask < len(prev.subtasks):
+        raise ReplanError(
+            f"the feedback names subtask {fb.subtask}, but the previous spec has "
+            f"{len(prev.subtasks)} subtasks; pass the spec whose plan was executing"
+        )
+    failed = fb.subtask
+    subtasks = list(prev.subtasks)
+    constraints = list(prev.constraints)
+    revisions = list(prev.revisions)
+    new: list[Revision] = []  # this repair's changes, paths in the remaining spec
+    scene = fb.scene if getattr(fb, "scene", None) is not None else request.scene
+    why = _why(fb)
+
+    kind = None if fb.constraint is None else fb.constraint.kind
+    reason = getattr(fb.reason, "value", fb.reason)
+    if reason == "completed":
+        # a completion recall (replan after every subtask): continue with the rest unchanged
+        return _finish(prev, subtasks[done:], constraints, revisions, request)
+
+    _check_windows(fb, prev, request)
+
+    if kind in ("safe_height", "avoid"):
+        field = "clearance" if kind == "safe_height" else "margin"
+        raise_by = max(0.0, float(fb.threshold) - float(fb.margin)) + SAFETY
+        where, index = _constraint_at(fb.constraint.source, prev)
+        old_c = constraints[index] if where is None else subtasks[where].constraints[index]
+        old = _length(getattr(old_c, field), f"{kind} {field}")
+        value = round(old + raise_by, 4)
+        new_c = old_c.model_copy(update={field: value})
+        if where is None:
+            constraints[index] = new_c
+            path = f"$.constraints[{index}].{field}"
+        else:
+            cs = list(subtasks[where].constraints)
+            cs[index] = new_c
+            subtasks[where] = subtasks[where].model_copy(update={"constraints": cs})
+            path = f"$.subtasks[{where - done}].constraints[{index}].{field}"
+        new.append(Revision(
+            path=path, old=old, new=value,
+            reason=f"{why}: raised {field} by the violated margin "
+                   f"{raise_by - SAFETY:.4g} m plus {SAFETY:g} m"))
+    else:
+        new.append(Revision(
+            path=f"$.subtasks[{failed - done}]", old=None, new=None,
+            reason=f"{why}: retry the subtask; its references re-bind to the observed poses"))
+
+    # what the failure undid, and what the failed subtask needs, goes in front of it
+    redo = _undone(prev, done, failed, scene, request)
+    needs = _needs_pick(subtasks[failed], fb)
+    front: list[Subtask] = []
+    added: list[Revision] = []
+    if kind == "safe_height" and fb.constraint.source.startswith("$.subtasks["):
+        rise = _rise(fb, scene, value)
+        if rise is not None:
+            front.append(rise)
+            added.append(Revision(
+                path="$.subtasks[0]", old=None, new=rise.description,
+                reason=f"{why}: the gripper is inside the clearance zone; rise straight up to "
+                       f"{rise.params['point'][2]:.3f} m before retrying the approach"))
+    for i in redo:
+        front += _redo(prev, i)
+        added.append(Revision(
+            path=f"$.subtasks[{len(front) - 1}]", old=None, new=subtasks[i].description,
+            reason=f"{why}: the snapshot at step {fb.step} shows '{subtasks[i].description}' "
+                   "no longer holds; redo it, re-targeted to the observed poses"))
+    if needs is not None:
+        front.append(needs)
+        added.append(Revision(
+            path=f"$.subtasks[{len(front) - 1}]", old=None, new=needs.description,
+            reason=f"{why}: {needs.params['object']} is not in the gripper; pick it up again"))
+    # the failed subtask moves back by what goes in front of it
+    here, there = f"$.subtasks[{failed - done}]", f"$.subtasks[{failed - done + len(front)}]"
+    new = [r.model_copy(update={"path": there + r.path[len(here):]})
+           if front and r.path.startswith(here) else r for r in new]
+    rest = front + subtasks[failed:]
+    return _finish(prev, rest, constraints, revisions + added + new, request)
+
+
+# --- helpers ---------------------------------------------------------------------------------
+
+
+def _why(fb: Any) -> str:
+    c = fb.constraint
+    what = "the subtask" if c is None else f"{c.kind} ({c.formula})"
+    reason = getattr(fb.reason, "value", fb.reason)
+    return (f"{reason} of {what} in subtask {fb.subtask} at step {fb.step}, margin "
+            f"{float(fb.margin):.4g} against threshold {float(fb.threshold):g}")
+
+
+def _length(value: Any, what: str) -> float:
+    v = quantity(value, "length")
+    if isinstance(v, UnitProblem):
+        raise ReplanError(f"cannot raise the {what}: {v.message}")
+    return float(v)
+
+
+def _constraint_at(source: str, spec: TaskSpec) -> tuple[int | None, int]:
+    """``(subtask index or None for global, constraint index)`` of a clause's source path."""
+    m = _CONSTRAINT_PATH.match(source or "")
+    if m is None:
+        raise ReplanError(
+            f"the violated clause's source {source!r} is not a constraint path "
+            "('$.constraints[i]' or '$.subtasks[j].constraints[i]'); cannot find what to change"
+        )
+    sub = None if m.group(1) is None else int(m.group(1))
+    idx = int(m.group(2))
+    pool = spec.constraints if sub is None else spec.subtasks[sub].constraints
+    if idx >= len(pool):
+        raise ReplanError(f"the violated clause's source {source!r} is not in the previous spec")
+    return sub, idx
+
+
+def _check_windows(fb: Any, spec: TaskSpec, request: PlanRequest) -> None:
+    """A task-anchored deadline or window of the failed subtask that is already over."""
+    dt = request.scene.platform.dt
+    now = fb.step * dt
+    sub = spec.subtasks[fb.subtask]
+    for c in sub.constraints:
+        if c.kind not in ("time_window", "deadline") or getattr(c, "anchor", "task") != "task":
+            continue
+        end = c.end if c.kind == "time_window" else c.by
+        v = quantity(end, "duration")
+        if not isinstance(v, UnitProblem) and now > float(v):
+            raise ReplanError(
+                f"subtask {fb.subtask} ({sub.description}) failed at {now:.2f} s, after its "
+                f"task-anchored {c.kind} ended at {float(v):g} s ('{c.text or c.kind}'); the "
+                "instruction's timing can no longer be met, so the planner does not change it. "
+                "Restart the task, or give a new instruction."
+            )
+
+
+def _undone(spec: TaskSpec, done: int, failed: int, scene: Any,
+            request: PlanRequest) -> list[int]:
+    """Completed placing subtasks (before ``done``) whose goal no longer holds in ``scene``."""
+    from stepstl.compiler import compile_plan
+    from stepstl.world.state import RobotState
+
+    if done == 0:
+        return []
+    try:
+        plan = compile_plan(spec, request.catalog, scene)
+    except StepError:  # the old spec does not compile against the new snapshot: nothing to add
+        return []
+    state = RobotState(np.zeros(3), np.zeros(3), np.asarray(0.08), held=None)
+    out = []
+    for i in range(done):
+        sub = plan.subtasks[i]
+        if sub.skill not in _PLACING:
+            continue
+        goal = [c for c in sub.clauses if c.kind == "goal"]
+        names = set().union(*(c.formula.signals() for c in goal)) if goal else set()
+        spatial = [n for n in names
+                   if sub.channels[n].predicate in ("at_offset", "in_region", "on_top_of")]
+        z = sub.signals(state, scene)
+        if any(float(z[n]) < 0 for n in spatial):
+            out.append(i)
+    return out
+
+
+def _redo(spec: TaskSpec, i: int) -> list[Subtask]:
+    """Subtask ``i`` of ``spec`` again, preceded by a pick of its object when it carries one."""
+    sub = spec.subtasks[i]
+    obj = sub.params.get("object")
+    out = []
+    if sub.skill in ("place", "stack") and isinstance(obj, str):
+        out.append(Subtask(skill="pick", params={"object": obj},
+                           description=f"pick up the {obj.replace('_', ' ')} again"))
+    out.append(sub)
+    return out
+
+
+def _rise(fb: Any, scene: Any, clearance: float) -> Subtask | None:
+    """A straight rise above every entity whose footprint the gripper is over, by the new
+    clearance (plus the held object's height), or None when it is over nothing."""
+    robot = fb.robot if isinstance(fb.robot, Mapping) else {}
+    p = robot.get("ee_position")
+    if p is None:
+        return None
+    x, y, z = (float(v) for v in p)
+    held = robot.get("held")
+    reach = scene.platform.ee_radius
+    tops = [e.top for e in scene.entities if e.name != held
+            and math.hypot(x - e.position[0], y - e.position[1]) < e.geometry.radius + reach]
+    if not tops:
+        return None
+    below = 0.5 * scene.get(held).geometry.height if held in scene else 0.0
+    height = max(tops) + clearance + below + 0.01
+    hi = scene.platform.workspace_hi[2]
+    height = min(max(height, z), hi)
+    return Subtask(skill="move_to", params={"point": [round(x, 4), round(y, 4), round(height, 4)]},
+                   description=f"rise to {height:.3f} m, clear of what is below")
+
+
+def _needs_pick(sub: Subtask, fb: Any) -> Subtask | None:
+    obj = sub.params.get("object")
+    held = (fb.robot or {}).get("held") if isinstance(fb.robot, Mapping) else None
+    if sub.skill in ("place", "stack") and isinstance(obj, str) and held != obj:
+        return Subtask(skill="pick", params={"object": obj},
+                       description=f"pick up the {obj.replace('_', ' ')} again")
+    return None
+
+
+def _finish(prev: TaskSpec, subtasks: list[Subtask], constraints: list, revisions: list,
+            request: PlanRequest) -> TaskSpec:
+    if not subtasks:
+        raise ReplanError("nothing remains of the task to replan: every subtask completed")
+    spec = prev.model_copy(update={"subtasks": subtasks, "constraints": constraints,
+                                   "revisions": revisions})
+    spec = TaskSpec.model_validate(spec.model_dump(mode="json"))
+    issues = validate(spec, request.catalog, request.scene)
+    if issues:
+        raise ReplanError(
+            f"the repaired spec does not validate against the observed scene:\n"
+            f"{format_issues(issues)}"
+        )
+    return spec
+
+
+__all__ = ["SAFETY", "repair"]
