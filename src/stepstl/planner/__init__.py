@@ -6,7 +6,12 @@ the contract in :mod:`stepstl.planner.base`.
 """
 
 from stepstl.planner.base import (
-    Planner, PlanRequest, RecallContext, make_planner, planner_names, remaining_spec,
+    Planner,
+    PlanRequest,
+    RecallContext,
+    make_planner,
+    planner_names,
+    remaining_spec,
 )
 
 __all__ = [

@@ -112,17 +112,36 @@ def repair(request: PlanRequest) -> TaskSpec:
 
     # what the failure undid, and what the failed subtask needs, goes in front of it
     redo = _undone(prev, done, failed, scene, request)
-    needs = _needs_pick(subtasks[failed], fb)
+    needs = _needs_pick(subtasks[failed], fb, set_down=bool(redo))
     front: list[Subtask] = []
     added: list[Revision] = []
-    if kind == "safe_height" and fb.constraint.source.startswith("$.subtasks["):
-        rise = _rise(fb, scene, value)
-        if rise is not None:
-            front.append(rise)
+    localized: Any = None
+    if kind in ("safe_height", "avoid"):
+        out = _rise(fb, scene, value) if kind == "safe_height" else _retreat(fb, scene, value)
+        if out is not None:
+            front.append(out)
             added.append(Revision(
-                path="$.subtasks[0]", old=None, new=rise.description,
-                reason=f"{why}: the gripper is inside the clearance zone; rise straight up to "
-                       f"{rise.params['point'][2]:.3f} m before retrying the approach"))
+                path="$.subtasks[0]", old=None, new=out.description,
+                reason=f"{why}: the gripper is inside the zone the constraint keeps it out of "
+                       f"(every plan would start violated); {out.description} first"))
+            if where is None:
+                # a global constraint would bind the recovery move too: it moves onto every
+                # other remaining subtask instead
+                localized = constraints.pop(index)
+                added.append(Revision(
+                    path=f"$.constraints[{index}]", old=localized.model_dump(mode="json"),
+                    new=None, reason=f"{why}: made local to every subtask after the recovery "
+                                     "move, which starts inside its zone"))
+    held = (fb.robot or {}).get("held") if isinstance(fb.robot, Mapping) else None
+    if redo and held is not None:
+        # the hand is full and an earlier placement must be redone: set the held object down
+        # on a free spot of the table first (the failed subtask picks it up again below)
+        down = _set_down(held, fb, scene, subtasks[failed])
+        front.append(down)
+        added.append(Revision(
+            path=f"$.subtasks[{len(front) - 1}]", old=None, new=down.description,
+            reason=f"{why}: {held} is in the gripper and an earlier placement must be redone; "
+                   "set it down on a free spot first"))
     for i in redo:
         front += _redo(prev, i)
         added.append(Revision(
@@ -139,6 +158,18 @@ def repair(request: PlanRequest) -> TaskSpec:
     new = [r.model_copy(update={"path": there + r.path[len(here):]})
            if front and r.path.startswith(here) else r for r in new]
     rest = front + subtasks[failed:]
+    if localized is not None:
+        # the raised global constraint now lives on each subtask after the recovery move
+        raised = [r for r in new if r.path.startswith("$.constraints[")]
+        new = [r for r in new if not r.path.startswith("$.constraints[")]
+        for k in range(1, len(rest)):
+            if localized.kind not in request.catalog.get(rest[k].skill).constraints:
+                continue
+            cs = list(rest[k].constraints) + [localized]
+            rest[k] = rest[k].model_copy(update={"constraints": cs})
+            new += [r.model_copy(update={
+                "path": f"$.subtasks[{k}].constraints[{len(cs) - 1}]" + r.path[r.path.index("]") + 1:]})
+                for r in raised]
     return _finish(prev, rest, constraints, revisions + added + new, request)
 
 
@@ -251,15 +282,70 @@ def _rise(fb: Any, scene: Any, clearance: float) -> Subtask | None:
         return None
     below = 0.5 * scene.get(held).geometry.height if held in scene else 0.0
     height = max(tops) + clearance + below + 0.01
-    hi = scene.platform.workspace_hi[2]
-    height = min(max(height, z), hi)
+    if height <= z:
+        return None  # already high enough over everything below
+    height = min(height, scene.platform.workspace_hi[2])
     return Subtask(skill="move_to", params={"point": [round(x, 4), round(y, 4), round(height, 4)]},
                    description=f"rise to {height:.3f} m, clear of what is below")
 
 
-def _needs_pick(sub: Subtask, fb: Any) -> Subtask | None:
+def _retreat(fb: Any, scene: Any, margin: float) -> Subtask | None:
+    """A move straight out of the avoided entity's (new) keep-out circle, at the same height, or
+    None when the gripper is outside it."""
+    robot = fb.robot if isinstance(fb.robot, Mapping) else {}
+    p = robot.get("ee_position")
+    ents = [n for n in (fb.constraint.words or "").split() if n in scene] if fb.constraint else []
+    names = [n.split(".", 1)[1] for n in fb.signals if n.startswith("avoid.")
+             and n.split(".", 1)[1] in scene and float(fb.signals[n]) < 0]
+    names = names or ents
+    if p is None or not names:
+        return None
+    x, y, z = (float(v) for v in p)
+    obs = scene.get(names[0])
+    cx, cy = obs.position[0], obs.position[1]
+    d = math.hypot(x - cx, y - cy) or 1e-9
+    held = robot.get("held")
+    body = max(scene.platform.ee_radius,
+               scene.get(held).geometry.radius if held in scene else 0.0)
+    r = obs.geometry.radius + body + margin + 0.01
+    if d >= r:
+        return None
+    tx, ty = cx + (x - cx) / d * r, cy + (y - cy) / d * r
+    return Subtask(skill="move_to", params={"point": [round(tx, 4), round(ty, 4), round(z, 4)]},
+                   description=f"back out of the {obs.name.replace('_', ' ')}'s keep-out zone")
+
+
+def _set_down(obj: str, fb: Any, scene: Any, failed: Subtask) -> Subtask:
+    """Place ``obj`` at the free table spot nearest the gripper (a goal_position target)."""
+    robot = fb.robot if isinstance(fb.robot, Mapping) else {}
+    x, y = (float(v) for v in robot.get("ee_position", (0.0, 0.3, 0.2))[:2])
+    ent = scene.get(obj)
+    lo, hi = scene.platform.workspace_lo, scene.platform.workspace_hi
+    r = ent.geometry.radius + 0.03
+    best = None
+    for gx in np.linspace(lo[0] + r, hi[0] - r, 25):
+        for gy in np.linspace(lo[1] + r, hi[1] - r, 17):
+            if all(math.hypot(gx - e.position[0], gy - e.position[1]) > e.geometry.radius + r
+                   for e in scene.entities if e.name != obj):
+                d = math.hypot(gx - x, gy - y)
+                if best is None or d < best[0]:
+                    best = (d, float(gx), float(gy))
+    if best is None:
+        raise ReplanError(f"no free spot on the table to set {obj} down; clear some space")
+    z = scene.platform.table_height + 0.5 * ent.geometry.height
+    ref = failed.params.get("base") or failed.params.get("reference") or obj
+    point = [round(best[1], 4), round(best[2], 4), round(z, 4)]
+    return Subtask(skill="place", params={"object": obj, "reference": ref},
+                   constraints=[{"kind": "goal_position", "point": point}],
+                   description=f"set the {obj.replace('_', ' ')} down at ({point[0]:.2f}, "
+                               f"{point[1]:.2f})")
+
+
+def _needs_pick(sub: Subtask, fb: Any, *, set_down: bool = False) -> Subtask | None:
     obj = sub.params.get("object")
     held = (fb.robot or {}).get("held") if isinstance(fb.robot, Mapping) else None
+    if set_down and held == obj:
+        held = None  # it was set down to free the hand
     if sub.skill in ("place", "stack") and isinstance(obj, str) and held != obj:
         return Subtask(skill="pick", params={"object": obj},
                        description=f"pick up the {obj.replace('_', ' ')} again")
