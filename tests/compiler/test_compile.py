@@ -38,17 +38,18 @@ def test_seconds_to_steps_and_anchors() -> None:
     assert (place.window.lo, place.window.hi, place.window.anchor) == (250, 400, "task")
     assert str(place.formula) == (
         "F[250,400]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
-        "G[0,400](clear_of.red_cube.pink_mug >= 0) & G[0,400](avoid.stove >= 0)"
+        "G[0,400](carry_clear >= 0) & G[0,400](clear_of.red_cube.pink_mug >= 0) & "
+        "G[0,400](avoid.stove >= 0)"
     )
-    assert [c.kind for c in place.clauses] == ["goal", "guard", "avoid"]
-    assert [c.anchor for c in place.clauses] == [TASK, TASK, TASK]
+    assert [c.kind for c in place.clauses] == ["goal", "guard", "guard", "avoid"]
+    assert [c.anchor for c in place.clauses] == [TASK] * 4
     assert place.horizon == 400
 
 
 def test_provenance_points_at_words_and_paths() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
-    goal, guard, avoid = place.clauses
-    assert (guard.kind, guard.scope) == ("guard", "skill")
+    goal, carry, guard, avoid = place.clauses
+    assert (guard.kind, guard.scope) == ("guard", "skill") == (carry.kind, carry.scope)
     assert (goal.kind, goal.source, goal.scope) == ("goal", "$.subtasks[1].constraints[0]", "skill")
     assert goal.words == "put the red cube 8 cm left of the pink mug (within 5 to 8 seconds)"
     assert (avoid.kind, avoid.source, avoid.scope, avoid.words) == (
@@ -61,7 +62,7 @@ def test_generated_words_when_spec_has_no_text() -> None:
     data["subtasks"][1]["constraints"][0].pop("text")
     place = compile_plan(data, CATALOG, SCENE).subtasks[1]
     assert place.clauses[0].words.endswith("(between 5 and 8 s from task start)")
-    assert place.clauses[2].words == "avoid stove by 0.05 m"
+    assert place.clauses[3].words == "avoid stove by 0.05 m"
 
 
 def test_channels_map_to_predicate_instances() -> None:
@@ -71,6 +72,9 @@ def test_channels_map_to_predicate_instances() -> None:
             "at_offset", subject="red_cube", reference="pink_mug", offset=(-0.08, 0, 0),
             tolerance=0.02, planar=True),
         "released.red_cube": instance("released", object="red_cube"),
+        "carry_clear": instance(
+            "carry_clear", entities=("green_cube", "blue_cube", "white_bowl", "blue_bowl", "plate"),
+            clearance=0.01),
         "clear_of.red_cube.pink_mug": instance(
             "clear_of", subject="red_cube", entity="pink_mug", margin=0.005),
         "avoid.stove": instance("avoid", obstacle="stove", margin=0.05),
@@ -90,14 +94,16 @@ def test_formula_at_shifts_task_anchored_windows_only() -> None:
     pick, place = compiled("01_red_cube_left_of_mug.json").subtasks
     assert str(place.formula_at(150)) == (
         "F[100,250]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
-        "G[0,250](clear_of.red_cube.pink_mug >= 0) & G[0,250](avoid.stove >= 0)"
+        "G[0,250](carry_clear >= 0) & G[0,250](clear_of.red_cube.pink_mug >= 0) & "
+        "G[0,250](avoid.stove >= 0)"
     )
     assert str(place.formula_at(300)) == (
         "F[0,100]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
-        "G[0,100](clear_of.red_cube.pink_mug >= 0) & G[0,100](avoid.stove >= 0)"
+        "G[0,100](carry_clear >= 0) & G[0,100](clear_of.red_cube.pink_mug >= 0) & "
+        "G[0,100](avoid.stove >= 0)"
     )
     late = place.formula_at(401)
-    assert late.args == (Not(TRUE), TRUE, TRUE)
+    assert late.args == (Not(TRUE), TRUE, TRUE, TRUE)
     assert pick.formula_at(500) == pick.formula  # subtask-anchored: unchanged
     with pytest.raises(ValueError, match="start_step must be >= 0"):
         place.formula_at(-1)
@@ -114,7 +120,8 @@ def test_not_before_forbids_early_goal() -> None:
 
 def test_hold_for_and_subtask_anchor() -> None:
     pick = compiled("12_pick_and_hold_in_window.json").subtasks[0]
-    assert str(pick.formula) == "F[50,200](G[0,25](holding.blue_cube >= 0))"
+    assert str(pick.formula) == (
+        "F[50,200](G[0,25]((holding.blue_cube >= 0) & (lifted.blue_cube >= 0)))")
     assert pick.window.anchor == "subtask" and pick.window.hold == 25
     assert pick.executor == "mpc"  # override of the skill's default "policy"
 
@@ -129,7 +136,11 @@ def test_goal_position_override_replaces_spatial_goal() -> None:
 
 def test_place_in_goal_region_uses_in_region() -> None:
     place = compiled("07_place_mug_on_plate_then_tray.json").subtasks[1]
-    assert set(place.channels) == {"in_region.green_cube.tray", "released.green_cube"}
+    assert set(place.channels) == {"in_region.green_cube.tray", "released.green_cube",
+                                   "carry_clear", "carry_clear.v2"}
+    # the second transport guard brings the object in over the tray's rim
+    assert place.channels["carry_clear.v2"] == instance(
+        "carry_clear", entities=("tray",), clearance=0.0)
 
 
 def test_safe_height_exempts_own_objects() -> None:
@@ -207,7 +218,8 @@ def _place_trace(ee: np.ndarray, release_at: int, total: int, sub) -> dict[str, 
 
 def test_monitor_signals_satisfy_and_violate_the_place_formula() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
-    start = SCENE.get("red_cube").position
+    rest = SCENE.get("red_cube").position
+    start = (rest[0], rest[1], rest[2] + 0.03)  # where the pick leaves it: lifted
     mug = SCENE.get("pink_mug").position
     offset = place.channels["at_offset.red_cube.pink_mug"].kwargs["offset"]
     goal = (mug[0] + offset[0], mug[1] + offset[1], start[2])
@@ -256,6 +268,8 @@ def test_clause_readings_paraphrase_the_formula() -> None:
     assert [c.reading for c in place.clauses] == [
         "at some time in 5..8 s from task start: red_cube at pink_mug + (-0.08, 0, 0) m and "
         "red_cube released",
+        "throughout 0..8 s from task start: the carried object passes beside or above the "
+        "other objects",
         "throughout 0..8 s from task start: red_cube clear of pink_mug",
         "throughout 0..8 s from task start: avoid stove by 0.05 m",
     ]
@@ -263,8 +277,8 @@ def test_clause_readings_paraphrase_the_formula() -> None:
 
 def test_place_beside_a_reference_guards_it_but_not_a_place_onto_it() -> None:
     beside = compiled("01_red_cube_left_of_mug.json").subtasks[1]
-    guard = [c for c in beside.clauses if c.kind == "guard"]
-    assert len(guard) == 1 and "clear_of.red_cube.pink_mug" in str(guard[0].formula)
+    guard = [c for c in beside.clauses if "clear_of" in str(c.formula)]
+    assert len(guard) == 1 and guard[0].kind == "guard"
     inst = beside.channels["clear_of.red_cube.pink_mug"]
     # 8 cm from the mug's centre, the cube's footprint (2.83 cm) and the mug's (4 cm) leave 1.2 cm
     assert inst.kwargs["margin"] == 0.005
@@ -272,12 +286,10 @@ def test_place_beside_a_reference_guards_it_but_not_a_place_onto_it() -> None:
         {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick"},
         {"skill": "place", "params": {"object": "red_cube", "reference": "plate"},
          "description": "place on the plate"}]}
-    assert not [c for c in compile_plan(onto, CATALOG, SCENE).subtasks[1].clauses
-                if c.kind == "guard"]
+    assert "clear_of" not in str(compile_plan(onto, CATALOG, SCENE).subtasks[1].formula)
     near = {"instruction": "put the red cube 5 cm left of the mug", "subtasks": [
         {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick"},
         {"skill": "place", "params": {"object": "red_cube", "reference": "pink_mug",
                                       "offset": [-0.05, 0, 0]}, "description": "beside"}]}
     # 5 cm leaves no room between the footprints (circumscribed): no guard to contradict the goal
-    assert not [c for c in compile_plan(near, CATALOG, SCENE).subtasks[1].clauses
-                if c.kind == "guard"]
+    assert "clear_of" not in str(compile_plan(near, CATALOG, SCENE).subtasks[1].formula)

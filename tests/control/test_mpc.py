@@ -14,11 +14,13 @@ from stepstl.control import (
     EndEffectorKinematics,
     GradientConfig,
     GripperState,
+    LinearizedOptimizer,
     MPCConfig,
     Problem,
     SamplingConfig,
     SolveResult,
     Status,
+    Unicycle,
     gripper_command,
 )
 from stepstl.control.benchmarks import (
@@ -238,6 +240,39 @@ def test_problem_exact_scores_past_plus_prediction_plus_hold():
     trace = {"px": np.concatenate([past["px"], held[:, 0]]),
              "py": np.concatenate([past["py"], held[:, 1]])}
     assert math.isclose(float(problem.exact(plan).robustness[0]), robustness(p.formula, trace))
+
+
+def test_slp_linearizes_a_stepped_rollout_like_forward_mode_through_it():
+    # the unicycle's rollout loops over step(), so the SLP linearizes it by the chain rule over
+    # per-step Jacobians; the reference differentiates rollout and signal map in one piece. One
+    # signal reads the actions, so that dz/du counts too.
+    model, H = Unicycle(0.1), 6
+
+    def signals(states, actions):
+        stop = torch.zeros_like(actions[:, :1, 0])
+        return {"r": states[..., 0] ** 2 + torch.sin(states[..., 1]) * states[..., 2],
+                "speed": torch.cat([actions[..., 0], stop], dim=1)}
+
+    phi = And((G(signal("r") >= 0.5, 0, H), F(signal("speed") <= 3.0, 0, H)))
+    problem = Problem(model, phi, signals, np.array([1.0, 2.0, 0.3]), {}, H, CostConfig())
+    u = problem.sample_uniform(1, torch.Generator().manual_seed(0))[0]
+
+    def reference(flat):
+        a = flat.reshape(1, H, 2)
+        x = model.rollout(problem.x0, a)
+        sig = signals(x, a)
+        return torch.cat([sig["r"].reshape(-1), sig["speed"].reshape(-1), x.reshape(-1)])
+
+    jac = torch.func.jacfwd(reference)(u.reshape(-1)).numpy()
+    z, Jz, x, Jx = LinearizedOptimizer()._linearize(problem, u)
+    L = H + 1
+    np.testing.assert_allclose(Jz["r"], jac[:L], atol=1e-12)
+    np.testing.assert_allclose(Jz["speed"], jac[L:2 * L], atol=1e-12)
+    np.testing.assert_allclose(Jx.reshape(L * 3, H * 2), jac[2 * L:], atol=1e-12)
+    with torch.no_grad():
+        value = reference(u.reshape(-1)).numpy()
+    np.testing.assert_allclose(z["r"], value[:L], atol=1e-12)
+    np.testing.assert_allclose(x.reshape(-1), value[2 * L:], atol=1e-12)
 
 
 # -- typed results, configs and errors --------------------------------------------------------

@@ -24,6 +24,8 @@ INSTANCES = {
                           offset=(-0.08, 0.0, 0.0)),
     "in_region": instance("in_region", subject="red_cube", region="tray", margin=0.01),
     "avoid": instance("avoid", obstacle="stove", margin=0.05),
+    "carry_clear": instance("carry_clear", entities=("pink_mug", "plate"), clearance=0.01),
+    "lifted": instance("lifted", object="red_cube", height=0.02),
     "clear_of": instance("clear_of", subject="red_cube", entity="pink_mug", margin=0.005),
     "holding": instance("holding", object="green_cube"),
     "released": instance("released", object="green_cube"),

@@ -43,10 +43,12 @@ def test_compile_prints_formulas(capsys) -> None:
     assert main(["compile", GOOD, "--scene", SCENE]) == 0
     assert capsys.readouterr().out == (
         "[0] pick: pick up the red cube\n"
-        "    F[0,300](holding.red_cube >= 0) & G[0,300](avoid.stove >= 0)\n"
+        "    F[0,300]((holding.red_cube >= 0) & (lifted.red_cube >= 0)) & "
+        "G[0,300](avoid.stove >= 0)\n"
         "[1] place: put the red cube 8 cm left of the pink mug\n"
         "    F[250,400]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
-        "G[0,400](clear_of.red_cube.pink_mug >= 0) & G[0,400](avoid.stove >= 0)\n"
+        "G[0,400](carry_clear >= 0) & G[0,400](clear_of.red_cube.pink_mug >= 0) & "
+        "G[0,400](avoid.stove >= 0)\n"
     )
 
 

@@ -19,11 +19,10 @@ Every clause keeps its anchor and provenance (JSON path and words).
 
 from __future__ import annotations
 
-import math
-
 from collections.abc import Mapping
 from typing import Any
 
+from stepstl.compiler.plan import SUBTASK, Clause, Motion, Plan, PlanSubtask, Window
 from stepstl.errors import SpecError
 from stepstl.predicates import END_EFFECTOR, PredicateInstance, instance
 from stepstl.skills.catalog import Atom, Catalog, SkillGoal
@@ -31,7 +30,6 @@ from stepstl.spec.issues import format_issues
 from stepstl.spec.schema import TaskSpec
 from stepstl.spec.validate import ResolvedConstraint, ResolvedSubtask, resolve
 from stepstl.stl import TRUE, Always, And, Eventually, Formula, Not, signal
-from stepstl.compiler.plan import SUBTASK, Clause, Motion, Plan, PlanSubtask, Window
 from stepstl.world.scene import Role, Scene
 
 
@@ -199,27 +197,9 @@ def _safe_entities(c: ResolvedConstraint, scene: Scene, own: set[str]) -> tuple[
     """
     if c.entities:
         return tuple(c.entities)
-    own = own | _beneath(own, scene)
+    own = own | scene.beneath(own)
     pool = (e.name for e in scene.entities if e.role in (Role.SUPPORT, Role.MANIPULATED))
     return tuple(n for n in pool if n not in own)
-
-
-def _beneath(names: set[str], scene: Scene) -> set[str]:
-    """Entities the given ones rest on, transitively (a stack's lower cubes, the plate under a
-    mug): a placement onto the top of a stack must come down over them, so clearing them by a
-    height would contradict the goal."""
-    out: set[str] = set()
-    todo = [scene.get(n) for n in names if n in scene]
-    while todo:
-        top = todo.pop()
-        for e in scene.entities:
-            if e.name in out or e.name in names:
-                continue
-            d = math.hypot(top.position[0] - e.position[0], top.position[1] - e.position[1])
-            if d < e.geometry.radius and abs(top.bottom - e.top) < 0.01:
-                out.add(e.name)
-                todo.append(e)
-    return out
 
 
 def _constraint_formula(c: ResolvedConstraint, channels: _Channels, scene: Scene,

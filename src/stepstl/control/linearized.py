@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stepstl.control.dynamics import _Base
 from stepstl.control.optimizers import (
     OptimizerOutput,
     SamplingConfig,
@@ -292,6 +293,9 @@ class LinearizedOptimizer:
     # -- linearization ------------------------------------------------------------------------
     def _linearize(self, problem: Problem, u: Tensor):
         """Signals ``{name: (H+1,)}``, their Jacobians ``{name: (H+1, H*m)}``, states and theirs."""
+        if type(problem.dynamics).rollout is _Base.rollout:
+            return self._linearize_by_steps(problem, u)
+        # a closed-form rollout (one einsum or cumsum): forward mode through it is cheap
         H, m = problem.H, problem.dynamics.action_dim
         names = problem.names
 
@@ -313,6 +317,53 @@ class LinearizedOptimizer:
         x = val[off:].reshape(L, n).numpy()
         Jx = jac[off:].reshape(L, n, H * m).numpy()
         return z, Jz, x, Jx
+
+    def _linearize_by_steps(self, problem: Problem, u: Tensor):
+        """:meth:`_linearize` for a rollout that loops over ``step``, by the chain rule.
+
+        With A_k = dx_{k+1}/dx_k and B_k = dx_{k+1}/du_k along the plan, the state Jacobian is
+        Jx_0 = 0, Jx_{k+1} = A_k Jx_k + [B_k at the columns of u_k], and the signals' is
+        Jz = dz/dx Jx + dz/du. Forward mode through the loop would instead pay torch.func's
+        per-operation overhead H times over H*m tangents (17 ms against 2 ms for the unicycle
+        at H = 15); the two agree to rounding.
+        """
+        H, m, n = problem.H, problem.dynamics.action_dim, problem.dynamics.state_dim
+        L = H + 1
+        names = problem.names
+        a = u.reshape(1, H, m).detach()
+        with torch.no_grad():
+            x = problem.rollout(a)[0]
+        # one batched step over the horizon; rows do not interact, so the gradient of output j
+        # summed over the rows holds row j of [A_k | B_k] for every k: n reverse passes in all
+        xs = x[:H].clone().requires_grad_(True)
+        us = a[0].clone().requires_grad_(True)
+        A, B = np.zeros((H, n, n)), np.zeros((H, n, m))
+        with torch.enable_grad():
+            y = problem.dynamics.step(xs, us)
+            for j in range(n if y.requires_grad else 0):
+                gx, gu = torch.autograd.grad(y[:, j].sum(), (xs, us), retain_graph=j < n - 1,
+                                             allow_unused=True)
+                if gx is not None:
+                    A[:, j] = gx.numpy()
+                if gu is not None:
+                    B[:, j] = gu.numpy()
+        Jx = np.zeros((L, n, H * m))
+        for k in range(H):
+            Jx[k + 1] = A[k] @ Jx[k]
+            Jx[k + 1, :, k * m:(k + 1) * m] += B[k]
+
+        def signals(flat_x: Tensor, flat_a: Tensor) -> Tensor:
+            sig = problem.signals(flat_x.reshape(1, L, n), flat_a.reshape(1, H, m))
+            return torch.cat([sig[k].reshape(-1) for k in names])
+
+        flat_x, flat_a = x.reshape(-1), a.reshape(-1)
+        with torch.no_grad():
+            val = signals(flat_x, flat_a).numpy()
+        dz_dx, dz_du = torch.func.jacrev(signals, argnums=(0, 1))(flat_x, flat_a)
+        jac = dz_dx.numpy() @ Jx.reshape(L * n, H * m) + dz_du.numpy()
+        z = {k: val[i * L:(i + 1) * L] for i, k in enumerate(names)}
+        Jz = {k: jac[i * L:(i + 1) * L] for i, k in enumerate(names)}
+        return z, Jz, x.numpy(), Jx
 
     def _lp_step(self, problem: Problem, u: Tensor, delta: float) -> tuple[np.ndarray, list] | None:
         """Solve the LP at plan ``u (H, m)``.

@@ -270,7 +270,11 @@ def instance(predicate: str, **params: Any) -> PredicateInstance:
 def _position(ops: Ops, subject: str, state: RobotState, scene: Scene) -> Any:
     """Centre of ``subject``: the end effector, the held object (at the end effector) or the
     entity's live pose."""
-    if subject == END_EFFECTOR or subject == state.held:
+    if subject == END_EFFECTOR:
+        return state.ee_position
+    if subject == state.held:
+        if any(state.held_offset):
+            return state.ee_position + ops.const(state.held_offset, state.ee_position)
         return state.ee_position
     return ops.const(scene.get(subject).position, state.ee_position)
 
@@ -407,6 +411,47 @@ def _clear_of(ops, state, scene, *, subject, entity, margin):
     return d - ops.const(ent.geometry.radius + _footprint(subject, scene) + margin, like)
 
 
+#: Gap the carried object keeps above the table during a transport, m.
+TABLE_CLEARANCE = 0.005
+
+
+@_register(
+    "carry_clear",
+    "The held object passes beside or above other objects: min over entities of "
+    "max(|p_held - c|_xy - r_in(entity) - r_in(held), bottom(held) - top(entity) - clearance) "
+    "with inscribed footprint radii, and its bottom stays 5 mm above the table (m); the bottom "
+    "is the object's or the fingertips' (Platform.finger_depth), whichever is lower; "
+    "+clearance while nothing is held. The place and stack "
+    "skills guard their transport with it, so the carried object is not swept through others.",
+    (
+        ParamSpec("entities", "entities", "entities to pass beside or above", required=True),
+        ParamSpec("clearance", "length", "height to keep above their tops when over them, m",
+                  0.01),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _carry_clear(ops, state, scene, *, entities, clearance):
+    like = state.ee_position
+    free = ops.const(clearance, like) + ops.zeros_like(state.gripper_width)
+    if state.held is None:
+        return free
+    held = scene.get(state.held)
+    p = _position(ops, held.name, state, scene)
+    low = _lowest(ops, state, scene)
+    # off the table too (lower than what pick lifts to, so a transport never starts violated)
+    out = low - ops.const(scene.platform.table_height + TABLE_CLEARANCE, like[..., 2])
+    for name in entities:
+        if name == state.held:
+            continue
+        ent = scene.get(name)
+        beside = _dist_xy(ops, p, ops.const(ent.position, like)) - ops.const(
+            ent.geometry.inner_radius + held.geometry.inner_radius, like)
+        over = low - ops.const(ent.top + clearance, like[..., 2])
+        m = ops.maximum(beside, over)
+        out = m if out is None else ops.minimum(out, m)
+    return out
+
+
 @_register(
     "holding",
     "The object is in the gripper: +tolerance when held; otherwise -(tolerance + |p_ee - "
@@ -423,6 +468,36 @@ def _holding(ops, state, scene, *, object, tolerance):  # noqa: A002 - the param
         return ops.const(tolerance, like) + ops.zeros_like(state.gripper_width)
     d = ops.norm(like - ops.const(scene.get(object).position, like))
     return -(d + ops.const(tolerance, like))
+
+
+@_register(
+    "lifted",
+    "The held object is off the table: bottom - table - height while it is held, the bottom "
+    "being the object's or the fingertips' (Platform.finger_depth), whichever is lower; "
+    "-height while it is not held (m). The pick skill ends with it, so that "
+    "the object is carried, not dragged.",
+    (
+        ParamSpec("object", "entity", "the object to lift", required=True),
+        ParamSpec("height", "length", "gap between its bottom and the table, m", 0.02),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _lifted(ops, state, scene, *, object, height):  # noqa: A002 - the parameter's name
+    like = state.ee_position
+    if state.held != object:
+        return ops.const(-height, like) + ops.zeros_like(state.gripper_width)
+    low = _lowest(ops, state, scene)
+    return low - ops.const(scene.platform.table_height + height, like)
+
+
+def _lowest(ops: Ops, state: RobotState, scene: Scene) -> Any:
+    """Height of the lowest point carried: the held object's bottom or the fingertips."""
+    like = state.ee_position
+    held = scene.get(state.held)
+    bottom = _position(ops, held.name, state, scene)[..., 2] - ops.const(
+        0.5 * held.geometry.height, like[..., 2])
+    tips = like[..., 2] - ops.const(scene.platform.finger_depth, like[..., 2])
+    return ops.minimum(bottom, tips)
 
 
 @_register(

@@ -22,14 +22,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from stepstl.compiler.plan import PlanSubtask
 from stepstl.errors import RuntimeLoopError
-from stepstl.stl.ast import Formula
+from stepstl.stl.ast import Always, And, Formula, Predicate
 from stepstl.world.scene import Scene
 from stepstl.world.state import RobotState
 
@@ -63,6 +63,10 @@ class MpcExecutorConfig:
         yaw_rate: yaw-rate limit used to align the jaws with an object to pick, rad/s.
         home_yaw: the tool's yaw when the executor is built (the environment's reset yaw).
         seed: optimizer seed.
+        safety_margin: constraint tightening, in signal units: the MPC plans every invariant
+            clause (avoid, safe_height, speed_limit, the skill's guards: ``G(mu >= 0)``) as
+            ``G(mu >= safety_margin)``, so that the arm's tracking error does not turn a plan
+            that grazes a boundary into a monitored violation (the monitor checks ``mu >= 0``).
     """
 
     horizon: int = 20
@@ -75,6 +79,7 @@ class MpcExecutorConfig:
     yaw_rate: float = 1.8
     home_yaw: float = 0.0
     seed: int = 0
+    safety_margin: float = 0.004
 
 
 class MpcExecutor:
@@ -126,6 +131,7 @@ class MpcExecutor:
                 f"the plan's dt is {subtask.dt:g} s but the MPC model runs at {self.dt:g} s; "
                 "build MpcExecutor(dt=plan.dt)"
             )
+        formula = tightened(formula, subtask, self.config.safety_margin)
         names = sorted(formula.signals())
         seen = {n: np.asarray(past[n], float) for n in names if n in past}
         self._mpc = MPC(self.model, formula, self._signals(subtask, None, None),
@@ -138,6 +144,7 @@ class MpcExecutor:
 
         width = 0.0 if state is None else float(np.asarray(state.gripper_width))
         held = None if state is None else state.held
+        offset = (0.0, 0.0, 0.0) if state is None else state.held_offset
         release = [n for n, inst in subtask.channels.items()
                    if inst.predicate == "released" and held is not None
                    and inst.kwargs["object"] == held]
@@ -146,7 +153,8 @@ class MpcExecutor:
             p = states[..., :3]
             # velocity at predicted step k is action k; the held terminal sample has stopped
             v = torch.cat([actions[..., :3], torch.zeros_like(p[..., :1, :])], dim=-2)
-            rs = RobotState(p, v, torch.full(p.shape[:-1], width, dtype=p.dtype), held=held)
+            rs = RobotState(p, v, torch.full(p.shape[:-1], width, dtype=p.dtype), held=held,
+                            held_offset=offset)
             out = dict(subtask.signals(rs, scene))
             # Releasing is the gripper's discrete action, not the planner's: the model assumes it
             # happens (as it will once the placement holds), so that the placement channels, not
@@ -166,7 +174,12 @@ class MpcExecutor:
         if self._mpc is None:
             raise RuntimeLoopError("MpcExecutor.act called before start(); the loop starts it")
         x = np.asarray(state.ee_position, dtype=np.float64).reshape(3)
-        result = self._mpc.step(x, signals=self._signals(subtask, scene, state))
+        signals = self._signals(subtask, scene, state)
+        result = self._mpc.solve(x, signals=signals)
+        limit = self._speed_limit(subtask)
+        if limit is not None:
+            result = self._capped(result, x, signals, limit)
+        self._mpc.commit(result)
         self.last = result
         self.solve_times.append(result.solve_time_s)
         yaw_rate, aligned = self._yaw_rate(scene, state, subtask)
@@ -177,6 +190,40 @@ class MpcExecutor:
                 scene.platform.gripper_max_width):
             v = np.zeros(3)  # the jaws are closing on the object: hold still until it is held
         return np.concatenate([v, [yaw_rate, width]])
+
+    #: fraction of a speed limit the executor commands at most
+    SPEED_FRACTION = 0.8
+
+    def _capped(self, result, x: np.ndarray, signals, limit: float):
+        """``result`` with every planned speed scaled under ``limit``.
+
+        |v| <= limit is a cone that the LP's linearization cannot see from rest (the norm has
+        no gradient at 0), so the plan may ask for more; the executor enforces the limit on the
+        command and hands the MPC the capped plan and its sample, so that what it records as
+        the past is what the arm did.
+        """
+        import dataclasses
+
+        import torch
+
+        acts = np.asarray(result.actions, float).copy()
+        speed = np.linalg.norm(acts[:, :3], axis=1)
+        over = speed > limit
+        if not over.any():
+            return result
+        acts[over, :3] *= (limit / speed[over])[:, None]
+        with torch.no_grad():
+            a = torch.as_tensor(acts, dtype=torch.float64)[None]
+            states = self.model.rollout(torch.as_tensor(x, dtype=torch.float64)[None], a)
+            now = signals(states, a)
+        sample = {n: float(v[0, 0]) for n, v in now.items() if n in result.sample}
+        return dataclasses.replace(result, action=acts[0].copy(), actions=acts,
+                                   states=states[0].numpy(), sample=sample)
+
+    def _speed_limit(self, subtask: PlanSubtask) -> float | None:
+        limits = [float(inst.kwargs["limit"]) for inst in subtask.channels.values()
+                  if inst.predicate == "speed_below"]
+        return self.SPEED_FRACTION * min(limits) if limits else None
 
     def _pick_target(self, state: RobotState, subtask: PlanSubtask) -> str | None:
         for c in subtask.clauses:
@@ -245,6 +292,29 @@ class MpcExecutor:
                     (min(others) if others else 0.0) - self.config.release_margin)
         self._gripper = 0.0 if current is GripperState.CLOSED else open_w
         return self._gripper
+
+
+#: Clause kinds that are invariants (``G``) the MPC plans with a safety margin.
+INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit", "guard")
+
+
+def tightened(formula: Formula, subtask: PlanSubtask, margin: float) -> Formula:
+    """``formula`` (the subtask's, on its own clock) with each invariant clause
+    ``G[a,b](mu >= c)`` raised to ``G[a,b](mu >= c + margin)``; other clauses unchanged."""
+    if margin == 0:
+        return formula
+    parts = formula.args if len(subtask.clauses) > 1 and isinstance(formula, And) else (formula,)
+    if len(parts) != len(subtask.clauses):
+        return formula
+    out = []
+    for part, clause in zip(parts, subtask.clauses):
+        if (clause.kind in INVARIANT_KINDS and isinstance(part, Always)
+                and isinstance(part.arg, Predicate)):
+            pred = part.arg
+            shift = margin if pred.op in (">=", ">") else -margin
+            part = Always(replace(pred, threshold=pred.threshold + shift), part.lo, part.hi)
+        out.append(part)
+    return out[0] if len(out) == 1 else And(tuple(out))
 
 
 @dataclass(frozen=True)

@@ -101,7 +101,10 @@ class Replanner:
             log.warning("replanning attempt %d failed: %s", recall.attempt, exc)
             self.attempts.append(Attempt(recall.attempt, fb, None, error=str(exc)))
             return None
-        issues = check_consistency(plan, fb.scene)
+        held = fb.robot.get("held")
+        # the plan continues mid-task: an object already in the gripper needs no pick first
+        issues = [i for i in check_consistency(plan, fb.scene)
+                  if not (i.code == "not_held" and held is not None and held in i.received)]
         if issues:
             log.warning("replanned spec has consistency issues:\n%s", format_issues(issues))
         self.attempts.append(Attempt(recall.attempt, fb, spec,

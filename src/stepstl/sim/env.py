@@ -46,6 +46,7 @@ log = logging.getLogger(__name__)
 
 GRIPPER_OPEN = 0.084  #: widest jaw opening (m)
 _PALM_RADIUS = 0.062  # half-diagonal of the palm box (0.058 x 0.022 m half-extents)
+_FINGER_DEPTH = 0.022  # fingertips below the tcp site (pads end 0.095 m below the gripper body)
 _CONTROL_MODES = ("position", "velocity")
 _CAMERAS = ("front", "top", "wrist")
 
@@ -393,7 +394,7 @@ class TabletopEnv(gym.Env):
             workspace_hi=tuple(self.scenario.workspace_hi),
             table_height=0.0, dt=self.config.dt, home=tuple(self.config.home_pos),
             max_speed=self.config.controller.max_speed, ee_radius=_PALM_RADIUS,
-            gripper_max_width=GRIPPER_OPEN,
+            gripper_max_width=GRIPPER_OPEN, finger_depth=_FINGER_DEPTH,
         )
 
     def mask_labels(self) -> dict[int, Any]:
@@ -437,9 +438,14 @@ class TabletopEnv(gym.Env):
         mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, s, vel, 0)
         _, grasped = self.contacts()
         held = [n for n, g in zip(self.index.object_names, grasped) if g]
-        return RobotState(ee_position=self.data.site_xpos[s].copy(), ee_velocity=vel[3:].copy(),
+        tcp = self.data.site_xpos[s].copy()
+        offset = (0.0, 0.0, 0.0)
+        if held:
+            pos, _ = self.object_pose(held[0])
+            offset = tuple(float(v) for v in np.asarray(pos) - tcp)
+        return RobotState(ee_position=tcp, ee_velocity=vel[3:].copy(),
                           gripper_width=np.array(self.gripper_width()),
-                          held=held[0] if held else None)
+                          held=held[0] if held else None, held_offset=offset)
 
     def camera_frame(self, camera: str = "top", size: tuple[int, int] | None = None):
         """Render an RGB-D frame with segmentation and calibration from ``camera``.

@@ -328,7 +328,8 @@ def _move_to_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
 
 def _pick_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
     obj = params["object"]
-    return SkillGoal(obj, conditions=(Atom(instance("holding", object=obj), f"holding {obj}"),))
+    return SkillGoal(obj, conditions=(Atom(instance("holding", object=obj), f"holding {obj}"),
+                                      Atom(instance("lifted", object=obj), f"{obj} lifted")))
 
 
 def _pick_target(params: Mapping[str, Any], scene: Scene) -> Target:
@@ -350,16 +351,38 @@ def _placement(params: Mapping[str, Any], scene: Scene, ref_key: str) -> Atom:
 BESIDE_MARGIN = 0.005
 
 
+#: Height the carried object keeps above other objects it passes over, m.
+CARRY_CLEARANCE = 0.01
+
+
+def _carry_guard(scene: Scene, own: set[str]) -> tuple[Atom, ...]:
+    """The transport guard of place and stack: the carried object passes beside or above every
+    manipulated or support entity except the subtask's own and what they rest on."""
+    skip = own | scene.beneath(own)
+    others = [e.name for e in scene.entities
+              if e.role in (Role.SUPPORT, Role.MANIPULATED) and e.name not in skip]
+    if not others:
+        return ()
+    return (Atom(instance("carry_clear", entities=tuple(others), clearance=CARRY_CLEARANCE),
+                 "the carried object passes beside or above the other objects"),)
+
+
 def _place_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
     obj, ref, off = params["object"], params["reference"], params["offset"]
-    guards = ()
+    guards = _carry_guard(scene, {obj, ref})
+    target = scene.get(ref)
+    if (target.role in (Role.SUPPORT, Role.GOAL_REGION) and target.geometry.height > 0
+            and math.hypot(off[0], off[1]) < target.geometry.radius):
+        # set down onto or into it: come in over its rim, not through its side
+        guards += (Atom(instance("carry_clear", entities=(ref,), clearance=0.0),
+                        f"the carried object comes in over the rim of {ref}"),)
     # Set beside the reference (the target's footprint clear of it): the object must not be
     # carried into the reference on the way, which would push it and drag the target along.
     gap = math.hypot(off[0], off[1]) - scene.get(ref).geometry.radius - scene.get(obj).geometry.radius
     if gap > 0:
         margin = min(BESIDE_MARGIN, 0.5 * gap)
-        guards = (Atom(instance("clear_of", subject=obj, entity=ref, margin=margin),
-                       f"{obj} clear of {ref}"),)
+        guards += (Atom(instance("clear_of", subject=obj, entity=ref, margin=margin),
+                        f"{obj} clear of {ref}"),)
     return SkillGoal(
         obj,
         spatial=(_placement(params, scene, "reference"),),
@@ -384,6 +407,7 @@ def _stack_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
         obj,
         spatial=(Atom(instance("on_top_of", subject=obj, reference=base), f"{obj} on top of {base}"),),
         conditions=(Atom(instance("released", object=obj), f"{obj} released"),),
+        guards=_carry_guard(scene, {obj, base}),
     )
 
 

@@ -230,6 +230,8 @@ class Platform:
         max_speed: largest end-effector speed, m/s (minimum-time estimates).
         ee_radius: radius of the gripper's footprint in the table plane, metres.
         gripper_max_width: gripper opening when fully open, metres.
+        finger_depth: how far the fingertips reach below the tool point, metres (what must
+            clear a rim the gripper passes over, when it is lower than a held object's bottom).
     """
 
     workspace_lo: tuple[float, float, float]
@@ -240,6 +242,7 @@ class Platform:
     max_speed: float = 0.25
     ee_radius: float = 0.02
     gripper_max_width: float = 0.08
+    finger_depth: float = 0.0
 
     def __post_init__(self) -> None:
         lo = _vector(self.workspace_lo, 3, "platform workspace_lo")
@@ -258,6 +261,10 @@ class Platform:
             if value <= 0:
                 raise SceneError(f"platform {attr} must be positive, got {value}")
             object.__setattr__(self, attr, value)
+        depth = _number(self.finger_depth, "platform finger_depth")
+        if depth < 0:
+            raise SceneError(f"platform finger_depth must be >= 0, got {depth}")
+        object.__setattr__(self, "finger_depth", depth)
         if not self.contains(self.home):
             raise SceneError(
                 f"platform home {list(self.home)} lies outside the workspace "
@@ -340,6 +347,24 @@ class Scene:
         )
         return Scene(ents, self.platform)
 
+    def beneath(self, names) -> set[str]:
+        """Entities the named ones rest on, transitively (a stack's lower cubes, the plate under
+        a mug): an entity counts as resting on another when its centre is over the other's
+        footprint and its bottom within 1 cm of the other's top."""
+        names = set(names)
+        out: set[str] = set()
+        todo = [self.get(n) for n in names if n in self]
+        while todo:
+            top = todo.pop()
+            for e in self.entities:
+                if e.name in out or e.name in names:
+                    continue
+                d = math.hypot(top.position[0] - e.position[0], top.position[1] - e.position[1])
+                if d < e.geometry.radius and abs(top.bottom - e.top) < 0.01:
+                    out.add(e.name)
+                    todo.append(e)
+        return out
+
     # --- text ------------------------------------------------------------------------------
     def summary(self) -> str:
         """Compact text for a prompt: one line per entity, positions rounded to mm."""
@@ -373,6 +398,7 @@ class Scene:
                 "max_speed": p.max_speed,
                 "ee_radius": p.ee_radius,
                 "gripper_max_width": p.gripper_max_width,
+                "finger_depth": p.finger_depth,
             },
             "entities": [
                 {
@@ -401,7 +427,7 @@ class Scene:
         plat = _keys(
             top["platform"], "platform",
             required=("workspace_lo", "workspace_hi", "table_height", "dt"),
-            optional=("home", "max_speed", "ee_radius", "gripper_max_width"),
+            optional=("home", "max_speed", "ee_radius", "gripper_max_width", "finger_depth"),
         )
         platform = Platform(**plat)
         raw = top["entities"]

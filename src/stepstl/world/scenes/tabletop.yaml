@@ -11,6 +11,7 @@ platform:
   max_speed: 0.3
   ee_radius: 0.062
   gripper_max_width: 0.084
+  finger_depth: 0.022
 entities:
   - name: red_cube
     label: {category: cube, color: red, size: small}
