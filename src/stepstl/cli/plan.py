@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from stepstl.cli.run import _fresh_dir, execute
+from stepstl.cli.run import _fresh_dir, add_run_options, execute
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -54,14 +54,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="simulator scenario: built-in name or YAML path (tabletop)")
     _planner_options(r)
     r.add_argument("--out", help="report folder (default: runs/<instruction words>, made unique)")
-    r.add_argument("--force", action="store_true", help="write into a non-empty --out")
-    r.add_argument("--seed", type=int, default=0, help="environment reset seed (0)")
-    r.add_argument("--max-steps", type=int, default=600,
-                   help="step budget of each subtask before a timeout (600)")
+    add_run_options(r)
     r.add_argument("--max-recalls", type=int, default=3,
                    help="replanning budget: recalls after failures put to the planner (3)")
-    r.add_argument("--no-video", action="store_true", help="do not render the front camera")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_run)
 
 

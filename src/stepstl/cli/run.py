@@ -29,13 +29,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="simulator scenario: built-in name or YAML path (tabletop); the spec "
                         "is compiled against its live scene after reset")
     p.add_argument("--out", required=True, help="report folder (must be new or empty)")
+    add_run_options(p)
+    p.set_defaults(func=_run_spec)
+
+
+def add_run_options(p: argparse.ArgumentParser) -> None:
+    """The options every simulated run takes (``run-spec`` and ``run``)."""
     p.add_argument("--force", action="store_true", help="write into a non-empty --out")
     p.add_argument("--seed", type=int, default=0, help="environment reset seed (0)")
     p.add_argument("--max-steps", type=int, default=600,
                    help="step budget of each subtask before a timeout (600)")
     p.add_argument("--no-video", action="store_true", help="do not render the front camera")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=_run_spec)
 
 
 class _Progress:

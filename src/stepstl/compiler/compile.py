@@ -9,7 +9,8 @@ For each subtask:
    ``not_before`` [after, after + D] unless an upper bound is given), anchored as they say.
    Seconds become steps with ``round(t / dt)``.
 3. The goal clause is ``F[a,b](goal)``, ``F[a,b](G[0,h](goal))`` when it must hold ``h``
-   (``hold_for``, or the skill's own hold), or ``G[0,d](goal)`` for maintaining skills.
+   (``hold_for``, or the skill's own hold), or ``F[0,s](G[0,d](goal))`` for maintaining
+   skills (``s`` = ``SETTLE_S``, the time to come to rest).
 4. ``not_before`` adds ``G[0,a-1](!goal)``. Guards (the skill's invariants) and the local and
    global ``avoid``, ``safe_height`` and ``speed_limit`` constraints become ``G[0,T](...)`` with
    ``T = b + h``, on the same clock as the goal window.
@@ -78,6 +79,10 @@ class _Channels:
         return candidate
 
 
+#: Time a maintaining skill (``wait``) has to come to rest before its goal must hold, s.
+SETTLE_S = 0.5
+
+
 def _steps(seconds: float, dt: float) -> int:
     return int(round(seconds / dt))
 
@@ -120,7 +125,8 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
         goal_words += " (" + "; ".join(_timing_words(c) for c in timing) + ")"
     timing_source = timing[0].path if len(timing) == 1 else rs.path
     if skill.maintain:
-        goal_formula: Formula = Always(goal_phi, 0, hi)
+        # come to rest first (the previous subtask may hand over mid-motion), then hold
+        goal_formula: Formula = Eventually(Always(goal_phi, 0, hi), 0, _steps(SETTLE_S, dt))
     elif window.empty:
         goal_formula = Not(TRUE)
     else:
@@ -129,7 +135,7 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
     what = " and ".join(a.words for a in atoms)
     clock = f"s from {anchor} start"
     if skill.maintain:
-        reading = f"throughout 0..{window.hi_s:g} {clock}: {what}"
+        reading = f"within {SETTLE_S:g} {clock}, then for {window.hi_s:g} s: {what}"
     elif window.empty:
         reading = f"impossible: empty window {window.lo_s:g}..{window.hi_s:g} {clock}"
     else:

@@ -214,6 +214,10 @@ class LinearizedConfig:
             is capped by a recorded sample -- a past near-miss of an avoidance keeps
             ``G(avoid)`` at its old minimum -- every plan ties on it and only this term lets
             the plan keep climbing toward the goal.
+        drop_constant_rows: leave pieces whose gradient is zero (a signal the model holds
+            constant, e.g. an assumed release) out of the LP, where they would only cap r and
+            leave the tie-break to steer. Off by default: on the stlpy problems under noise the
+            capped rows steady the plan (see bench/README.md); the tabletop executor turns it on.
         keep_satisfied: add ``piece_i >= min(piece_i(u0), keep_margin)`` for every active piece
             that holds at u0, so a step that lifts the bottleneck never breaks a constraint that
             holds (without it the LP may trade a satisfied avoidance for progress toward a
@@ -235,6 +239,7 @@ class LinearizedConfig:
     slack_weight: float = 1e3
     spread_weight: float = 1e-3
     floor_weight: float = 0.0
+    drop_constant_rows: bool = False
     stall: int = 2
     explore_iters: int = 8
     warm_fallback: bool = False
@@ -396,7 +401,7 @@ class LinearizedOptimizer:
             if key in rows:
                 continue
             grad = sum(Jz[name][k] * coef for name, coef in pred.terms) * (pred.sign * sign)
-            if not np.any(grad):
+            if self.config.drop_constant_rows and not np.any(grad):
                 # a piece no action moves (a signal the model holds constant): as a row it would
                 # only cap r, and with r capped every step ties and the tie-break alone steers
                 continue

@@ -110,7 +110,7 @@ class Evaluation:
     """Exact scores of a batch of plans (numpy, shape ``(B,)`` each).
 
     ``objective`` is J with exact robustness; ``violation`` is the largest distance of any
-    predicted state outside its box (0 when every bound holds).
+    predicted state after the current one outside its box (0 when every bound holds).
     """
 
     objective: np.ndarray
@@ -202,8 +202,11 @@ class Problem:
         return cost
 
     def _violation(self, states: Tensor) -> Tensor:
-        """Distance outside the state box per sample and coordinate, ``(B, H + 1, n)``."""
-        return torch.relu(states - self.shigh) + torch.relu(self.slow - states)
+        """Distance outside the state box per sample and coordinate, ``(B, H + 1, n)``; zero at
+        sample 0, the current state, which no plan can change (a disturbance that pushed it out
+        of the box would otherwise leave every plan uncertified)."""
+        v = torch.relu(states - self.shigh) + torch.relu(self.slow - states)
+        return torch.cat([torch.zeros_like(v[:, :1]), v[:, 1:]], dim=1)
 
     # -- objectives ------------------------------------------------------------------------
     def smooth(self, actions: Tensor) -> tuple[Tensor, Tensor]:

@@ -118,7 +118,7 @@ class MpcExecutor:
             cost=CostConfig(robustness_weight=c.robustness_weight,
                             action_weight=c.action_weight, beta=c.beta),
             linearized=LinearizedConfig(warm_iters=1, trust_region=0.5, spread_weight=0.05,
-                                        floor_weight=1.0,
+                                        floor_weight=1.0, drop_constant_rows=True,
                                         keep_margin=0.005),
         )
 

@@ -4,7 +4,8 @@ Each skill turns its bound parameters into a *goal* over the predicate library: 
 (where something must end up; a ``goal_position`` constraint replaces them), conditions (gripper
 state) and guards (what must hold throughout). The compiler wraps the goal in the subtask's time
 window: ``F[a,b](goal)`` for reaching skills, ``F[a,b](G[0,h](goal))`` when the goal must be held
-for ``h`` seconds, ``G[0,d](goal)`` for maintaining skills (``wait``).
+for ``h`` seconds, ``F[0,0.5 s](G[0,d](goal))`` for maintaining skills (``wait``: come to
+rest, then hold).
 """
 
 from __future__ import annotations
@@ -540,7 +541,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
         "keep the end effector still for a duration",
         (SkillParam("duration", "duration", "how long to wait, s"),),
         ("avoid", "safe_height"), "mpc", 0.0,
-        "G[0,D](hold_still >= 0)",
+        "F[0,0.5 s](G[0,D](hold_still >= 0))",
         _wait_goal, lambda params, scene: None, maintain=True,
     ),
     SkillDef(
