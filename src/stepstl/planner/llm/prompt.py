@@ -201,7 +201,7 @@ def image_data_url(image: Any) -> str:
                 f"the scene image must be an (H, W, 3) uint8 array, got shape {arr.shape} "
                 f"dtype {arr.dtype}; convert with (img * 255).astype(np.uint8) or pass PNG bytes"
             )
-        pil = require_package("PIL.Image", extra="sim", purpose="encoding the scene image as PNG")
+        pil = require_package("PIL.Image", extra="llm", purpose="encoding the scene image as PNG")
         buf = io.BytesIO()
         pil.fromarray(np.ascontiguousarray(arr)).save(buf, format="PNG")
         raw, mime = buf.getvalue(), "image/png"
