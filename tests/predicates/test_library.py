@@ -11,6 +11,7 @@ import pytest
 
 from stepstl.errors import PredicateError, RegistryError, UnknownEntityError
 from stepstl.predicates import REGISTRY, evaluate_channels, get_predicate, instance
+from stepstl.predicates.library import grasp_point
 from stepstl.world import Pose, RobotState, tabletop_scene
 
 torch = pytest.importorskip("torch")
@@ -152,7 +153,10 @@ def test_holding_and_released_signs() -> None:
     assert float(h.evaluate(_one(cube, held="red_cube"), SCENE)) == pytest.approx(0.01)
     assert float(r.evaluate(_one(cube, held="red_cube"), SCENE)) == pytest.approx(-0.01)
     far = (cube[0], cube[1], cube[2] + 0.2)
-    assert float(h.evaluate(_one(far), SCENE)) == pytest.approx(-0.21, abs=1e-5)
+    # the pull goes to the grasp point: the centre, raised so the fingertips clear the table
+    grip = SCENE.platform.table_height + SCENE.platform.finger_depth + 0.005
+    assert grasp_point("red_cube", SCENE) == pytest.approx((cube[0], cube[1], grip))
+    assert float(h.evaluate(_one(far), SCENE)) == pytest.approx(-(0.01 + far[2] - grip), abs=1e-5)
     assert float(r.evaluate(_one(far), SCENE)) > 0
 
 

@@ -28,9 +28,9 @@ DT = 0.02
 SCENE = tabletop_scene()
 
 
-def run(tmp_path, instruction: str, *extra: str):
+def run(tmp_path, instruction: str, *extra: str, scene: str = "tabletop"):
     out = tmp_path / "report"
-    code = main(["run", instruction, "--scene", "tabletop", "--out", str(out), "--no-video",
+    code = main(["run", instruction, "--scene", scene, "--out", str(out), "--no-video",
                  "--quiet", *extra])
     history = read_history(out / "history.jsonl")
     spec = json.loads((out / "spec.json").read_text())
@@ -129,6 +129,22 @@ def test_speed_limit(tmp_path):
     end = np.asarray(history[-1].robot["ee_position"])
     top = at[2] + bowl.geometry.height / 2
     assert xy_dist(end, at) < 0.02 and abs(end[2] - (top + 0.10)) < 0.02
+
+
+def test_stack_three_cubes_in_the_named_order(tmp_path):
+    code, _, history, spec = run(tmp_path, "stack red on green on blue", scene="stack3")
+    assert code == 0
+    assert [(s["skill"], s["params"].get("object")) for s in spec["subtasks"]] == [
+        ("pick", "green_cube"), ("stack", "green_cube"), ("pick", "red_cube"),
+        ("stack", "red_cube")]
+    # ground truth: a standing tower, blue at the bottom where it started, each cube centred
+    # within 1.5 cm on the one below and one cube height (4 cm) above it
+    blue, green, red = (last(history, n) for n in ("blue_cube", "green_cube", "red_cube"))
+    assert xy_dist(blue, first(history, "blue_cube")) < 0.005
+    for low, high in ((blue, green), (green, red)):
+        assert xy_dist(low, high) < 0.015
+        assert abs(high[2] - low[2] - 0.04) < 0.006
+    assert history[-1].robot["held"] is None
 
 
 def test_safe_height_violation_is_repaired_from_stl_feedback(tmp_path, capsys):

@@ -88,7 +88,7 @@ def test_pick_then_place_at_offset_ends_within_tolerance(env):
     pick, place = ep.outcomes
     assert pick.executors == ("mpc",) and pick.robustness > 0
     assert place.start_step == pick.end_step and place.robustness > 0
-    assert ep.steps < 150
+    assert ep.steps < 200  # the pick lifts the cube clear of the table before the carry
     held = [r.robot["held"] for r in ep.history if r.subtask == 1]
     assert held[0] == "red_cube" and held[-1] is None
     for _ in range(15):  # let the released cube settle

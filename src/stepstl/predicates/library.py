@@ -413,13 +413,18 @@ def _clear_of(ops, state, scene, *, subject, entity, margin):
 
 #: Gap the carried object keeps above the table during a transport, m.
 TABLE_CLEARANCE = 0.005
+#: Slope of carry_clear's zone edge: beside an entity counts only beyond this fraction of the
+#: height still missing to be over it.
+CHAMFER = 0.5
 
 
 @_register(
     "carry_clear",
     "The held object passes beside or above other objects: min over entities of "
-    "max(|p_held - c|_xy - r_in(entity) - r_in(held), bottom(held) - top(entity) - clearance) "
-    "with inscribed footprint radii, and its bottom stays 5 mm above the table (m); the bottom "
+    "max(over, beside + 0.5 min(over, 0)) with beside = |p_held - c|_xy - r(entity) - r(held) "
+    "and over = bottom(held) - top(entity) - clearance (a zone with a chamfered edge) "
+    "with circumscribed footprint radii (a turned cube's corners, the fingers beside it), and "
+    "its bottom stays 5 mm above the table (m); the bottom "
     "is the object's or the fingertips' (Platform.finger_depth), whichever is lower; "
     "+clearance while nothing is held. The place and stack "
     "skills guard their transport with it, so the carried object is not swept through others.",
@@ -427,10 +432,12 @@ TABLE_CLEARANCE = 0.005
         ParamSpec("entities", "entities", "entities to pass beside or above", required=True),
         ParamSpec("clearance", "length", "height to keep above their tops when over them, m",
                   0.01),
+        ParamSpec("overlap", "length", "how far below their tops the lowest point may come "
+                  "when over them (a resting contact, for a stack's base), m", 0.0),
     ),
     ("ee_position", "held", "poses"),
 )
-def _carry_clear(ops, state, scene, *, entities, clearance):
+def _carry_clear(ops, state, scene, *, entities, clearance, overlap):
     like = state.ee_position
     free = ops.const(clearance, like) + ops.zeros_like(state.gripper_width)
     if state.held is None:
@@ -445,9 +452,12 @@ def _carry_clear(ops, state, scene, *, entities, clearance):
             continue
         ent = scene.get(name)
         beside = _dist_xy(ops, p, ops.const(ent.position, like)) - ops.const(
-            ent.geometry.inner_radius + held.geometry.inner_radius, like)
-        over = low - ops.const(ent.top + clearance, like[..., 2])
-        m = ops.maximum(beside, over)
+            ent.geometry.radius + held.geometry.radius, like)
+        over = low - ops.const(ent.top + clearance - overlap, like[..., 2])
+        # beside it by more than half the height still missing, or over it: a chamfered zone,
+        # so that near the edge rising counts too (a plain max(beside, over) gives a planner no
+        # reason to rise until it is already blocked at the edge)
+        m = ops.maximum(over, beside + CHAMFER * ops.minimum(over, ops.zeros_like(over)))
         out = m if out is None else ops.minimum(out, m)
     return out
 
@@ -455,7 +465,8 @@ def _carry_clear(ops, state, scene, *, entities, clearance):
 @_register(
     "holding",
     "The object is in the gripper: +tolerance when held; otherwise -(tolerance + |p_ee - "
-    "p_object|), which pulls the end effector toward the object (m).",
+    "grasp point|) (the object's centre, raised so the fingertips clear the table), which "
+    "pulls the end effector toward the object (m).",
     (
         ParamSpec("object", "entity", "the object to hold", required=True),
         ParamSpec("tolerance", "length", "margin reported while held, m", 0.01),
@@ -466,15 +477,23 @@ def _holding(ops, state, scene, *, object, tolerance):  # noqa: A002 - the param
     like = state.ee_position
     if state.held == object:
         return ops.const(tolerance, like) + ops.zeros_like(state.gripper_width)
-    d = ops.norm(like - ops.const(scene.get(object).position, like))
+    d = ops.norm(like - ops.const(grasp_point(object, scene), like))
     return -(d + ops.const(tolerance, like))
+
+
+def grasp_point(name: str, scene: Scene) -> tuple[float, float, float]:
+    """Where the tool point grips an object: its centre, raised where needed so that the
+    fingertips (``Platform.finger_depth`` below the tool point) stay 5 mm above the table."""
+    x, y, z = scene.get(name).position
+    lowest = scene.platform.table_height + scene.platform.finger_depth + 0.005
+    return (x, y, max(z, lowest) if scene.platform.finger_depth > 0 else z)
 
 
 @_register(
     "lifted",
     "The held object is off the table: bottom - table - height while it is held, the bottom "
     "being the object's or the fingertips' (Platform.finger_depth), whichever is lower; "
-    "-height while it is not held (m). The pick skill ends with it, so that "
+    "-(height + |p_ee - p_object|) while it is not held (m). The pick skill ends with it, so that "
     "the object is carried, not dragged.",
     (
         ParamSpec("object", "entity", "the object to lift", required=True),
@@ -485,7 +504,10 @@ def _holding(ops, state, scene, *, object, tolerance):  # noqa: A002 - the param
 def _lifted(ops, state, scene, *, object, height):  # noqa: A002 - the parameter's name
     like = state.ee_position
     if state.held != object:
-        return ops.const(-height, like) + ops.zeros_like(state.gripper_width)
+        # like holding's: pull the end effector onto the object, so that a conjunction with
+        # holding is not capped by a constant before the grasp
+        d = ops.norm(like - ops.const(grasp_point(object, scene), like))
+        return -(d + ops.const(height, like))
     low = _lowest(ops, state, scene)
     return low - ops.const(scene.platform.table_height + height, like)
 

@@ -29,6 +29,7 @@ import numpy as np
 
 from stepstl.compiler.plan import PlanSubtask
 from stepstl.errors import RuntimeLoopError
+from stepstl.predicates.library import grasp_point
 from stepstl.stl.ast import Always, And, Formula, Predicate
 from stepstl.world.scene import Scene
 from stepstl.world.state import RobotState
@@ -59,14 +60,17 @@ class MpcExecutorConfig:
         grasp_distance: the gripper closes on an object to hold once the end effector is this
             close to its centre, m, and the jaws are aligned with its faces.
         release_margin: the gripper opens to release once every other goal channel has at
-            least this margin, m (inside the tolerance, so the drop stays within it).
+            least this margin, m (inside the tolerance, so the drop stays within it); or,
+            once the arm has been still for ``settle_steps`` control steps, at any positive
+            margin.
         yaw_rate: yaw-rate limit used to align the jaws with an object to pick, rad/s.
         home_yaw: the tool's yaw when the executor is built (the environment's reset yaw).
         seed: optimizer seed.
         safety_margin: constraint tightening, in signal units: the MPC plans every invariant
-            clause (avoid, safe_height, speed_limit, the skill's guards: ``G(mu >= 0)``) as
-            ``G(mu >= safety_margin)``, so that the arm's tracking error does not turn a plan
-            that grazes a boundary into a monitored violation (the monitor checks ``mu >= 0``).
+            constraint clause (avoid, safe_height, speed_limit: ``G(mu >= 0)``) as
+            ``G(mu >= safety_margin)``, and the skill's guards with their predicted samples
+            lowered by it, so that the arm's tracking error does not turn a plan that grazes a
+            boundary into a monitored violation (the monitor checks ``mu >= 0``).
     """
 
     horizon: int = 20
@@ -76,6 +80,7 @@ class MpcExecutorConfig:
     beta: float = 200.0
     grasp_distance: float = 0.012
     release_margin: float = 0.005
+    settle_steps: int = 15
     yaw_rate: float = 1.8
     home_yaw: float = 0.0
     seed: int = 0
@@ -105,6 +110,7 @@ class MpcExecutor:
         self.model = EndEffectorKinematics(EndEffectorConfig(dt=self.dt, v_max=config.v_max))
         self._mpc = None
         self._gripper: float | None = None
+        self._still = 0
         self.yaw = float(config.home_yaw)
         self.solve_times: list[float] = []
         self.last = None
@@ -138,6 +144,7 @@ class MpcExecutor:
                         self._mpc_config())
         self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
         self._gripper = None
+        self._still = 0  # control steps in a row the commanded speed has been ~0
 
     def _signals(self, subtask: PlanSubtask, scene: Scene | None, state: RobotState | None):
         import torch
@@ -148,6 +155,8 @@ class MpcExecutor:
         release = [n for n, inst in subtask.channels.items()
                    if inst.predicate == "released" and held is not None
                    and inst.kwargs["object"] == held]
+        guarded = guard_channels(subtask)
+        margin = self.config.safety_margin
 
         def signals(states, actions):
             p = states[..., :3]
@@ -165,6 +174,13 @@ class MpcExecutor:
                 tol = float(subtask.channels[name].kwargs["tolerance"])
                 assumed = torch.full_like(out[name], tol)
                 out[name] = torch.cat([out[name][..., :1], assumed[..., 1:]], dim=-1)
+            # The skills' guards get the safety margin on their predicted samples only (the
+            # user's invariants get it in the formula, see tightened): a recorded sample inside
+            # a guard's margin must not cap every later plan's robustness.
+            if margin:
+                for name in guarded:
+                    z = out[name]
+                    out[name] = torch.cat([z[..., :1], z[..., 1:] - margin], dim=-1)
             return out
 
         return signals
@@ -186,9 +202,16 @@ class MpcExecutor:
         width = self._gripper_width(scene, state, subtask, aligned)
         self.yaw += yaw_rate * self.dt
         v = np.asarray(result.action, float)[:3]
-        if self._pick_target(state, subtask) is not None and width < 0.5 * float(
-                scene.platform.gripper_max_width):
+        target = self._pick_target(state, subtask)
+        if target is not None and width < 0.5 * float(scene.platform.gripper_max_width):
             v = np.zeros(3)  # the jaws are closing on the object: hold still until it is held
+        elif target is not None and aligned < 0:
+            # the jaws are still turning onto the faces: do not bring the fingertips down to
+            # the object's top yet, or they land on it instead of beside it
+            tips = float(np.asarray(state.ee_position)[2]) - scene.platform.finger_depth
+            if tips < scene.get(target).top + 0.01:
+                v = np.array([v[0], v[1], max(v[2], 0.0)])
+        self._still = self._still + 1 if float(np.linalg.norm(v)) < 0.002 else 0
         return np.concatenate([v, [yaw_rate, width]])
 
     #: fraction of a speed limit the executor commands at most
@@ -279,7 +302,7 @@ class MpcExecutor:
             obj = inst.kwargs.get("object")
             if inst.predicate == "holding" and state.held != obj:
                 p = np.asarray(state.ee_position, float).reshape(3)
-                d = float(np.linalg.norm(p - np.asarray(scene.get(obj).position)))
+                d = float(np.linalg.norm(p - np.asarray(grasp_point(obj, scene))))
                 current = gripper_command(current, GripperState.CLOSED,
                                           min(self.config.grasp_distance - d, aligned))
             elif inst.predicate == "released" and state.held == obj:
@@ -287,15 +310,30 @@ class MpcExecutor:
                     sample = subtask.signals(state, scene)
                 others = [float(sample[n]) for n in goal_names
                           if subtask.channels[n].predicate not in ("released", "holding")]
-                current = gripper_command(
-                    current, GripperState.OPEN,
-                    (min(others) if others else 0.0) - self.config.release_margin)
+                least = min(others) if others else 0.0
+                if self._still >= self.config.settle_steps and least > 0.0:
+                    # the arm has settled with the placement holding, if by less than the
+                    # release margin (another clause is the bottleneck): let go where it is
+                    least = max(least, self.config.release_margin)
+                current = gripper_command(current, GripperState.OPEN,
+                                          least - self.config.release_margin)
         self._gripper = 0.0 if current is GripperState.CLOSED else open_w
         return self._gripper
 
 
-#: Clause kinds that are invariants (``G``) the MPC plans with a safety margin.
-INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit", "guard")
+#: Clause kinds whose invariants (``G``) the MPC plans with a safety margin in the formula: the
+#: user's constraints (the skills' guards get it on predicted samples, see guard_channels).
+INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit")
+
+
+def guard_channels(subtask: PlanSubtask) -> tuple[str, ...]:
+    """Channels read by the skill's own guard clauses (``G(mu >= 0)``), which the MPC plans
+    with a safety margin on the predicted samples."""
+    names: dict[str, None] = {}
+    for clause in subtask.clauses:
+        if clause.kind == "guard":
+            names.update(dict.fromkeys(sorted(clause.formula.signals())))
+    return tuple(names)
 
 
 def tightened(formula: Formula, subtask: PlanSubtask, margin: float) -> Formula:

@@ -354,6 +354,9 @@ BESIDE_MARGIN = 0.005
 
 #: Height the carried object keeps above other objects it passes over, m.
 CARRY_CLEARANCE = 0.01
+#: How far below a stack base's top the carried object's lowest point may come, m: the
+#: resting contact, within the on_top_of z tolerance, so that the release is reachable.
+STACK_CONTACT = 0.005
 
 
 def _carry_guard(scene: Scene, own: set[str]) -> tuple[Atom, ...]:
@@ -408,7 +411,11 @@ def _stack_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
         obj,
         spatial=(Atom(instance("on_top_of", subject=obj, reference=base), f"{obj} on top of {base}"),),
         conditions=(Atom(instance("released", object=obj), f"{obj} released"),),
-        guards=_carry_guard(scene, {obj, base}),
+        # the carried object comes down onto the base from above, not through its side; it may
+        # settle onto the top face (the resting contact: STACK_CONTACT below it)
+        guards=_carry_guard(scene, {obj, base}) + (
+            Atom(instance("carry_clear", entities=(base,), clearance=0.0, overlap=STACK_CONTACT),
+                 f"the carried object comes down onto {base} from above"),),
     )
 
 
