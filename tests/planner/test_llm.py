@@ -563,3 +563,22 @@ def test_importing_the_llm_planner_does_not_import_openai():
             "print('openai' in sys.modules, 'PIL' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False False"
+
+
+def test_cli_plan_with_the_llm_planner_records_then_replays(server, tmp_path, monkeypatch, capsys):
+    from stepstl.cli import main
+
+    monkeypatch.setenv("OPENAI_API_KEY", SENTINEL)
+    server.script(json.dumps(SPEC))
+    cache = tmp_path / "cache"
+    args = ["plan", INSTRUCTION, "--planner", "llm", "--model", "test-model", "--base-url",
+            server.base_url, "--cache", str(cache), "--json"]
+    assert main(args) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert first["ok"] is True and len(server.requests) == 1
+    assert first["formulas"][1].startswith("F[250,400]((at_offset.red_cube.pink_mug >= 0)")
+    # replay: the same answer from the cache, and the server is not asked again
+    assert main(args[:-1] + ["--cache-mode", "replay", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == first
+    assert len(server.requests) == 1
+    assert SENTINEL not in "".join(p.read_text() for p in cache.rglob("*") if p.is_file())
