@@ -140,7 +140,7 @@ class MpcExecutor:
         formula = tightened(formula, subtask, self.config.safety_margin)
         names = sorted(formula.signals())
         seen = {n: np.asarray(past[n], float) for n in names if n in past}
-        self._mpc = MPC(self.model, formula, self._signals(subtask, None, None),
+        self._mpc = MPC(self._model_for(subtask), formula, self._signals(subtask, None, None),
                         self._mpc_config())
         self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
         self._gripper = None
@@ -237,11 +237,22 @@ class MpcExecutor:
         acts[over, :3] *= (limit / speed[over])[:, None]
         with torch.no_grad():
             a = torch.as_tensor(acts, dtype=torch.float64)[None]
-            states = self.model.rollout(torch.as_tensor(x, dtype=torch.float64)[None], a)
+            states = self._mpc.dynamics.rollout(torch.as_tensor(x, dtype=torch.float64)[None], a)
             now = signals(states, a)
         sample = {n: float(v[0, 0]) for n, v in now.items() if n in result.sample}
         return dataclasses.replace(result, action=acts[0].copy(), actions=acts,
                                    states=states[0].numpy(), sample=sample)
+
+    def _model_for(self, subtask: PlanSubtask):
+        """The planning model: under a speed limit, a per-axis bound whose diagonal stays under
+        it, so that the plan the MPC certifies is the one the arm flies (capping a plan after
+        the solve would bend its path through what it was planned to pass beside)."""
+        from stepstl.control import EndEffectorConfig, EndEffectorKinematics
+
+        limit = self._speed_limit(subtask)
+        if limit is None or limit / math.sqrt(3.0) >= self.config.v_max:
+            return self.model
+        return EndEffectorKinematics(EndEffectorConfig(dt=self.dt, v_max=limit / math.sqrt(3.0)))
 
     def _speed_limit(self, subtask: PlanSubtask) -> float | None:
         limits = [float(inst.kwargs["limit"]) for inst in subtask.channels.values()
