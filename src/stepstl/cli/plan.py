@@ -61,7 +61,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _planner_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--planner", choices=("rules", "llm"), default="rules",
+    from stepstl.planner.base import planner_names
+
+    p.add_argument("--planner", choices=planner_names(), default="rules",
                    help="System 2: the offline formalizer (rules, default) or an LLM/VLM")
     p.add_argument("--model", help="LLM model name (env STEPSTL_LLM_MODEL)")
     p.add_argument("--base-url", help="OpenAI-compatible endpoint, e.g. "

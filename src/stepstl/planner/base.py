@@ -20,7 +20,7 @@ Contract every planner keeps:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -155,8 +155,3 @@ def make_planner(name: str = "rules", **options: Any) -> Planner:
     raise PlannerError(
         f"unknown planner {name!r}; expected one of {', '.join(planner_names())}"
     )
-
-
-def issue_lines(issues: Sequence[Issue]) -> str:
-    """Issues as one block of text (for error messages and prompts)."""
-    return "\n".join(str(i) for i in issues)

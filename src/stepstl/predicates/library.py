@@ -294,6 +294,13 @@ def _dist_xy(ops: Ops, a: Any, b: Any) -> Any:
     return ops.norm(d[..., :2])
 
 
+def _outside(ops: Ops, p: Any, ent: Any, body_radius: float) -> Any:
+    """How far a body of footprint ``body_radius`` at ``p`` is outside ``ent``'s footprint
+    circle in the table plane (negative: overlapping), m."""
+    return _dist_xy(ops, p, ops.const(ent.position, p)) - ops.const(
+        ent.geometry.radius + body_radius, p)
+
+
 def _bodies(state: RobotState) -> tuple[str, ...]:
     """What moves with the gripper: the end effector, and the held object if any."""
     return (END_EFFECTOR,) if state.held is None else (END_EFFECTOR, state.held)
@@ -380,14 +387,11 @@ def _in_region(ops, state, scene, *, subject, region, margin):
     ("ee_position", "held", "poses"),
 )
 def _avoid(ops, state, scene, *, obstacle, margin):
-    like = state.ee_position
     obs = scene.get(obstacle)
-    c = ops.const(obs.position, like)
     out = None
     for body in _bodies(state):
-        sd = _dist_xy(ops, _position(ops, body, state, scene), c) - ops.const(
-            obs.geometry.radius + _footprint(body, scene) + margin, like
-        )
+        sd = _outside(ops, _position(ops, body, state, scene), obs,
+                      _footprint(body, scene) + margin)
         out = sd if out is None else ops.minimum(out, sd)
     return out
 
@@ -405,10 +409,8 @@ def _avoid(ops, state, scene, *, obstacle, margin):
     ("ee_position", "held", "poses"),
 )
 def _clear_of(ops, state, scene, *, subject, entity, margin):
-    like = state.ee_position
-    ent = scene.get(entity)
-    d = _dist_xy(ops, _position(ops, subject, state, scene), ops.const(ent.position, like))
-    return d - ops.const(ent.geometry.radius + _footprint(subject, scene) + margin, like)
+    return _outside(ops, _position(ops, subject, state, scene), scene.get(entity),
+                    _footprint(subject, scene) + margin)
 
 
 #: Gap the carried object keeps above the table during a transport, m.
@@ -444,21 +446,20 @@ def _carry_clear(ops, state, scene, *, entities, clearance, overlap):
         return free
     held = scene.get(state.held)
     p = _position(ops, held.name, state, scene)
-    low = _lowest(ops, state, scene)
+    low = _lowest(ops, state, scene, p)
     # off the table too (lower than what pick lifts to, so a transport never starts violated)
     out = low - ops.const(scene.platform.table_height + TABLE_CLEARANCE, like[..., 2])
     for name in entities:
         if name == state.held:
             continue
         ent = scene.get(name)
-        beside = _dist_xy(ops, p, ops.const(ent.position, like)) - ops.const(
-            ent.geometry.radius + held.geometry.radius, like)
+        beside = _outside(ops, p, ent, held.geometry.radius)
         over = low - ops.const(ent.top + clearance - overlap, like[..., 2])
         # beside it by more than half the height still missing, or over it: a chamfered zone,
         # so that near the edge rising counts too (a plain max(beside, over) gives a planner no
         # reason to rise until it is already blocked at the edge)
         m = ops.maximum(over, beside + CHAMFER * ops.minimum(over, ops.zeros_like(over)))
-        out = m if out is None else ops.minimum(out, m)
+        out = ops.minimum(out, m)
     return out
 
 
@@ -512,12 +513,14 @@ def _lifted(ops, state, scene, *, object, height):  # noqa: A002 - the parameter
     return low - ops.const(scene.platform.table_height + height, like)
 
 
-def _lowest(ops: Ops, state: RobotState, scene: Scene) -> Any:
-    """Height of the lowest point carried: the held object's bottom or the fingertips."""
+def _lowest(ops: Ops, state: RobotState, scene: Scene, held_at: Any = None) -> Any:
+    """Height of the lowest point carried: the held object's bottom or the fingertips
+    (``held_at``: the held object's position, when the caller has it already)."""
     like = state.ee_position
     held = scene.get(state.held)
-    bottom = _position(ops, held.name, state, scene)[..., 2] - ops.const(
-        0.5 * held.geometry.height, like[..., 2])
+    if held_at is None:
+        held_at = _position(ops, held.name, state, scene)
+    bottom = held_at[..., 2] - ops.const(0.5 * held.geometry.height, like[..., 2])
     tips = like[..., 2] - ops.const(scene.platform.finger_depth, like[..., 2])
     return ops.minimum(bottom, tips)
 

@@ -225,8 +225,6 @@ class MpcExecutor:
         command and hands the MPC the capped plan and its sample, so that what it records as
         the past is what the arm did.
         """
-        import dataclasses
-
         import torch
 
         acts = np.asarray(result.actions, float).copy()
@@ -240,8 +238,8 @@ class MpcExecutor:
             states = self._mpc.dynamics.rollout(torch.as_tensor(x, dtype=torch.float64)[None], a)
             now = signals(states, a)
         sample = {n: float(v[0, 0]) for n, v in now.items() if n in result.sample}
-        return dataclasses.replace(result, action=acts[0].copy(), actions=acts,
-                                   states=states[0].numpy(), sample=sample)
+        return replace(result, action=acts[0].copy(), actions=acts,
+                       states=states[0].numpy(), sample=sample)
 
     def _model_for(self, subtask: PlanSubtask):
         """The planning model: under a speed limit, a per-axis bound whose diagonal stays under
