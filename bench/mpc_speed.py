@@ -18,7 +18,8 @@ Not a timed test: it prints tables. Threads are pinned to 1 (the machine is shar
    state / input bound held), robustness and time of a cold solve; for the default optimizer
    also the closed loop (shrinking horizon, warm-started from the shifted plan, the first action
    applied to the model each step) without noise and with velocity noise sigma = 0.05 (double
-   integrators; the planner then tightens |v| <= 0.9, the check uses the true |v| <= 1).
+   integrators; the planner then tightens |v| <= 0.9 and, unless said otherwise, keeps a
+   robustness margin of 4 sigma per conjunct; the check uses the true |v| <= 1).
 3. With ``--stlpy`` and stlpy importable: stlpy's ``DrakeSmoothSolver`` (SNOPT on stlpy's smooth
    robustness) on the same problems, same bounds and costs, once per problem.
 """
@@ -148,9 +149,21 @@ def run_tabletop(optimizers, seeds):
 # 2. stlpy's problems
 
 
-def problem_config(p: BenchmarkProblem, optimizer: str, loop: bool = False) -> MPCConfig:
+#: the robustness margin of a noisy closed loop, in units of the noise's sigma: one step of
+#: velocity noise moves the next position by sigma per axis, and a tube of 4 sigma around every
+#: conjunct leaves room for the largest of the ~50 draws a loop sees
+MARGIN_SIGMAS = 4.0
+#: mu, the price per unit of a conjunct's robustness under the margin (lambda is 10): mu = 1
+#: left EitherOr seeds grazing a region, and a large hinge on the robustness alone (mu = 100)
+#: bought robustness with small velocity-bound violations; bench/README.md has the tables
+MARGIN_WEIGHT = 3.0
+
+
+def problem_config(p: BenchmarkProblem, optimizer: str, loop: bool = False,
+                   sigma: float = 0.0) -> MPCConfig:
     cost = CostConfig(robustness_weight=10.0, action_weight=p.action_weight,
-                      state_weight=p.state_weight, beta=10.0)
+                      state_weight=p.state_weight, beta=10.0, margin=MARGIN_SIGMAS * sigma,
+                      margin_weight=MARGIN_WEIGHT if sigma > 0 else 0.0)
     return MPCConfig(horizon=p.T, shrinking=True, optimizer=optimizer, cost=cost,
                      linearized=LinearizedConfig(starts=4, warm_fallback=loop),
                      sampling=SamplingConfig(samples=512, cold_iters=25),
@@ -179,17 +192,21 @@ def cold(p: BenchmarkProblem, optimizer: str, seed: int):
     return ok, rho, r.solve_time_s, rho > 0
 
 
-def closed_loop(p: BenchmarkProblem, optimizer: str, seed: int, sigma: float):
+def closed_loop(p: BenchmarkProblem, optimizer: str, seed: int, sigma: float,
+                margin: bool = True):
     """Shrinking-horizon closed loop; returns (success, rho, cold time, warm times, spec ok).
 
     With noise, the planner's model keeps |v| <= 1 - 2 sigma (constraint tightening, so that the
-    disturbed velocity stays inside the true box most of the time); the plant is the true model.
+    disturbed velocity stays inside the true box most of the time) and the cost asks for a
+    robustness margin of ``MARGIN_SIGMAS`` sigma per conjunct (``CostConfig.margin``; off with
+    ``margin=False``); the plant is the true model.
     """
     planner = p.dynamics
     if sigma > 0 and p.dynamics.state_dim == 4:
         planner = DoubleIntegrator(2, p_low=p.dynamics.state_low[:2],
                                    p_high=p.dynamics.state_high[:2], v_max=1.0 - 2 * sigma)
-    mpc = MPC(planner, p.formula, p.signals, problem_config(p, optimizer, loop=True),
+    mpc = MPC(planner, p.formula, p.signals,
+              problem_config(p, optimizer, loop=True, sigma=sigma if margin else 0.0),
               generator=torch.Generator().manual_seed(seed))
     rng = np.random.default_rng(1000 + seed)
     x = p.x0.copy()
@@ -228,20 +245,29 @@ def run_problems(names, optimizers, default, seeds, loops):
                   f"{1e3 * row['max_s']:7.1f} ms", flush=True)
             if opt != default or not loops:
                 continue
-            for sigma in ((0.0, 0.05) if p.dynamics.state_dim == 4 else (0.0,)):
-                res = [closed_loop(p, opt, s, sigma) for s in range(seeds)]
+            # noisy loops over twice the seeds, with and without the robustness margin: 10
+            # seeds move by a seed or two with any change to the SLP
+            variants = [(0.0, seeds, True)]
+            if p.dynamics.state_dim == 4:
+                variants += [(0.05, 2 * seeds, False), (0.05, 2 * seeds, True)]
+            for sigma, n, margin in variants:
+                res = [closed_loop(p, opt, s, sigma, margin) for s in range(n)]
                 warm = [t for r in res for t in r[3]]
-                row = {"problem": name, "optimizer": opt, "mode": f"closed loop sigma={sigma:g}",
-                           "success": sum(r[0] for r in res) / seeds,
-                           "satisfied": sum(r[4] for r in res) / seeds,
-                           "robustness": statistics.median(r[1] for r in res),
-                           "median_s": statistics.median(warm) if warm else float("nan"),
-                           "max_s": max(warm) if warm else float("nan")}
+                mode = f"closed loop sigma={sigma:g}"
+                if sigma > 0:
+                    mode += (f", margin {MARGIN_SIGMAS:g} sigma" if margin else ", no margin")
+                    mode += f" ({n} seeds)"
+                row = {"problem": name, "optimizer": opt, "mode": mode,
+                       "success": sum(r[0] for r in res) / n,
+                       "satisfied": sum(r[4] for r in res) / n,
+                       "robustness": statistics.median(r[1] for r in res),
+                       "median_s": statistics.median(warm) if warm else float("nan"),
+                       "max_s": max(warm) if warm else float("nan")}
                 rows.append(row)
-                print(f"  {name:32s} {opt:9s} loop sigma={sigma:<4g} success "
-                      f"{row['success']:4.0%} (spec {row['satisfied']:4.0%})  rho {row['robustness']:7.3f}  warm median "
-                      f"{1e3 * row['median_s']:6.1f} ms  max {1e3 * row['max_s']:7.1f} ms",
-                      flush=True)
+                print(f"  {name:32s} {opt:9s} {mode:44s} success "
+                      f"{row['success']:4.0%} (spec {row['satisfied']:4.0%})  rho "
+                      f"{row['robustness']:7.3f}  warm median {1e3 * row['median_s']:6.1f} ms  "
+                      f"max {1e3 * row['max_s']:7.1f} ms", flush=True)
     return rows
 
 

@@ -30,10 +30,12 @@ from stepstl.control.benchmarks import (
     position_signals,
     reach_avoid,
 )
+from stepstl.control.dynamics import DoubleIntegrator
 from stepstl.control.linearized import LinearizedConfig, active_pieces, node_values
 from stepstl.errors import ControlError, RegistryError
 from stepstl.stl import And, F, G, Not, Or, U, parse, signal
 from stepstl.stl.robustness import predicate_values, robustness
+from stepstl.stl.smooth import smooth_robustness
 
 
 def _config(p, optimizer="slp", **kw):
@@ -301,6 +303,8 @@ def test_result_is_frozen_with_a_status_enum():
     (lambda: SamplingConfig(method="pso"), "method must be one of 'cem', 'mppi'"),
     (lambda: LinearizedConfig(knots=1), "knots must be 0 or >= 2"),
     (lambda: LinearizedConfig(trust_region=0), "trust_region must be a finite number > 0"),
+    (lambda: CostConfig(margin=-0.1), "margin must be a finite number >= 0"),
+    (lambda: CostConfig(margin_weight=math.nan), "margin_weight must be a finite number >= 0"),
 ])
 def test_bad_configs_raise_control_error(make, match):
     with pytest.raises(ControlError, match=match):
@@ -375,3 +379,89 @@ def test_acceleration_model_reaches_and_keeps_its_velocity_bound():
             x = model.step(torch.as_tensor(x[None]), torch.as_tensor(r.action[None]))[0].numpy()
         assert np.all(np.abs(x[3:]) <= 0.3 + 1e-6)
     assert robustness(phi, mpc.past) > 0
+
+
+# -- robustness margin (constraint tightening for disturbed loops) ----------------------------
+
+
+def test_margin_hinge_adds_mu_times_each_conjuncts_shortfall_to_both_objectives():
+    p = either_or(20)  # three conjuncts: F(either target), G(avoid), F(goal)
+    base = CostConfig(robustness_weight=10.0, action_weight=1.0)
+    tight = dataclasses.replace(base, margin=0.3, margin_weight=5.0)
+    plain = Problem(p.dynamics, p.formula, p.signals, p.x0, {}, 20, base)
+    hinged = Problem(p.dynamics, p.formula, p.signals, p.x0, {}, 20, tight)
+    plans = plain.sample_uniform(32, torch.Generator().manual_seed(3))
+    e0, e1 = plain.exact(plans), hinged.exact(plans)
+    np.testing.assert_allclose(e1.robustness, e0.robustness)
+    with torch.no_grad():
+        states = p.dynamics.rollout(torch.as_tensor(p.x0), plans)
+        traces = plain.trace(states, plans)
+    for b in range(32):
+        trace = {k: v[b].numpy() for k, v in traces.items()}
+        shortfall = sum(max(0.3 - robustness(c, trace), 0.0) for c in p.formula.args)
+        assert math.isclose(e1.objective[b] - e0.objective[b], 5.0 * shortfall,
+                            rel_tol=1e-9, abs_tol=1e-9)
+    (s0, _), (s1, _) = plain.smooth(plans), hinged.smooth(plans)
+    parts = torch.stack([smooth_robustness(c, traces, beta=10.0, method="logsumexp")
+                         for c in p.formula.args])
+    torch.testing.assert_close(s1 - s0, 5.0 * torch.clamp(0.3 - parts, min=0.0).sum(dim=0))
+
+
+def _two_targets():
+    # target a is 0.4 wide (robustness at most 0.2: the bottleneck), b is 1 wide
+    a, b = (4.0, 4.4, 4.0, 4.4), (6.0, 7.0, 2.0, 3.0)
+    return F(_inside(a), 0, 12), F(_inside(b), 0, 12)
+
+
+def _inside(box):
+    x0, x1, y0, y1 = box
+    return And((signal("px") >= x0, signal("px") <= x1, signal("py") >= y0, signal("py") <= y1))
+
+
+@pytest.mark.parametrize("weight", [0.0, 1.0])
+def test_margin_lifts_the_conjuncts_other_than_the_bottleneck(weight):
+    # the LP's vertex solution leaves every conjunct at the bottleneck's value; under noise such
+    # a conjunct is the near miss that breaks the loop. With a margin in the cost, target b is
+    # lifted to it while a stays the bottleneck.
+    fa, fb = _two_targets()
+    phi = And((fa, fb))
+    cost = CostConfig(robustness_weight=10.0, action_weight=0.1, margin=0.3, margin_weight=weight)
+    cfg = MPCConfig(horizon=12, shrinking=True, cost=cost)
+    r = MPC(DoubleIntegrator(2), phi, position_signals, cfg).solve(np.array([2.0, 2.0, 0.0, 0.0]))
+    trace = {"px": r.states[:, 0], "py": r.states[:, 1]}
+    assert math.isclose(r.robustness, 0.2, abs_tol=1e-6)
+    assert math.isclose(robustness(fa, trace), 0.2, abs_tol=1e-6)
+    if weight > 0:
+        assert robustness(fb, trace) >= 0.3 - 1e-6
+    else:
+        assert robustness(fb, trace) < 0.3 - 1e-3
+
+
+def _noisy_loop(p, seed, margin):
+    sigma = 0.05
+    planner = DoubleIntegrator(2, v_max=1.0 - 2 * sigma)
+    cost = CostConfig(robustness_weight=10.0, action_weight=p.action_weight,
+                      state_weight=p.state_weight, margin=margin,
+                      margin_weight=3.0 if margin > 0 else 0.0)
+    cfg = MPCConfig(horizon=p.T, shrinking=True, cost=cost,
+                    linearized=LinearizedConfig(starts=4, warm_fallback=True))
+    mpc = MPC(planner, p.formula, p.signals, cfg, generator=torch.Generator().manual_seed(seed))
+    rng = np.random.default_rng(1000 + seed)
+    x, states = p.x0.copy(), [p.x0.copy()]
+    for _ in range(p.T):
+        a = mpc.step(x).action
+        with torch.no_grad():
+            x = p.dynamics.step(torch.as_tensor(x[None]), torch.as_tensor(a[None]))[0].numpy()
+        x[2:] += rng.normal(0.0, sigma, size=2)
+        states.append(x.copy())
+    S = np.asarray(states)
+    return robustness(p.formula, {"px": S[:, 0], "py": S[:, 1]})
+
+
+@pytest.mark.parametrize("seed", [3, 5])
+def test_a_margin_of_four_sigma_keeps_a_noisy_either_or_loop_satisfied(seed):
+    # bench/mpc_speed.py's noisy closed loop (sigma = 0.05 on the velocity) on two of the seeds
+    # whose plans grazed a region without a margin and ended violated
+    p = either_or(20)
+    assert _noisy_loop(p, seed, 0.0) < 0
+    assert _noisy_loop(p, seed, 0.2) > 0

@@ -408,7 +408,8 @@ class LinearizedOptimizer:
             rows[key] = (grad, sign * float(values[pred][min(t, N - 1)]))
         if not rows:
             return None
-        # variables: du (nu), r, s, w (nu) with w >= |u0 + du| (the L1 action cost)
+        # variables: du (nu), r, s, w (nu) with w >= |u0 + du| (the L1 action cost), then the
+        # margin hinges' h (below)
         zeros = np.zeros(nu)
         A, b = [], []
         for grad, value in rows.values():
@@ -459,11 +460,56 @@ class LinearizedOptimizer:
         # so pieces other than the bottleneck move toward satisfaction too
         lift = self._lifted(rows)
         c[:nu] = -self.config.spread_weight * sum(rows[k][0] for k in lift) / len(lift)
-        res = self._linprog(c, A_ub=np.asarray(A), b_ub=np.asarray(b), bounds=bounds,
-                            method="highs")
+        A, b = np.asarray(A), np.asarray(b)
+        hinges = self._hinges(problem, values, rows, N)
+        if hinges:
+            # the cost's margin hinge, mu * max(m - rho_i, 0) per conjunct i, as variables
+            # h_i >= 0 with h_i >= m - piece for each of the conjunct's changeable pieces
+            k_h = len(hinges)
+            extra = []
+            for i, keys in enumerate(hinges):
+                for key in keys:
+                    row = np.zeros(A.shape[1] + k_h)
+                    row[:nu] = -rows[key][0]
+                    row[A.shape[1] + i] = -1.0
+                    extra.append(row)
+                    b = np.append(b, rows[key][1] - problem.cost.margin)
+            A = np.vstack([np.hstack([A, np.zeros((A.shape[0], k_h))]), np.asarray(extra)])
+            bounds.extend([(0.0, None)] * k_h)
+            c = np.concatenate([c, np.full(k_h, problem.cost.margin_weight
+                                           / problem.cost.robustness_weight)])
+        res = self._linprog(c, A_ub=A, b_ub=b, bounds=bounds, method="highs")
         if res.status != 0 or res.x is None:
             return None
         return res.x[:nu].reshape(H, m), (lift, list(rows))
+
+    @staticmethod
+    def _hinges(problem: Problem, values: dict, rows: dict, n: int) -> list[list]:
+        """Per conjunct under twice the margin, the keys of its changeable pieces (the LP rows
+        its hinge bounds). Left out: a conjunct whose value is a recorded sample (a past near
+        miss of a ``G``, a past visit that keeps an ``F`` at the margin), since no step changes
+        its hinge, and conjuncts further above the margin, to keep the LP small."""
+        m, P, H = problem.cost.margin, problem.P, problem.H
+        if problem.cost.margin_weight <= 0:
+            return []
+        out = []
+        for conj in problem.conjuncts:
+            value = float(values[conj][0])
+            if not value < 2 * m:
+                continue
+            keys = list(dict.fromkeys(
+                (pred, P + min(t - P, H), sign)
+                for pred, t, sign in active_pieces(conj, values, n, 0, free_from=P) if t >= P))
+            keys = [k for k in keys if k in rows]
+            if not keys:
+                continue
+            low = min(rows[k][1] for k in keys)
+            if low > value + 1e-9:
+                continue  # a recorded sample below the pieces caps it (a past near miss)
+            if low < value - 1e-9 and value >= m:
+                continue  # a recorded witness above the margin holds it (a past visit)
+            out.append(keys)
+        return out
 
     @staticmethod
     def _lifted(rows: dict) -> list:

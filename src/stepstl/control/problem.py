@@ -3,7 +3,10 @@ r"""One MPC solve as a batched objective: the seed's problem at a single control
 For actions a_{0:H-1} from the current state x_0, with predicted states x_{0:H} = rollout(x_0, a),
 
     J(a) = sum_k a_k^T R a_k + sum_k x_k^T Q x_k + w_b sum_k |viol(x_k)|^2
-           - lambda * rho_beta(z_past ++ z_{0:H} ++ hold, phi, 0)
+           - lambda * rho + mu sum_i max(m - rho_i, 0)
+
+with rho = rho_beta(z_past ++ z_{0:H} ++ hold, phi, 0) and rho_i the same for the conjuncts of
+phi (the operands of a top-level ``and``), whose minimum rho is; mu = 0 by default.
 
 where ``z_past`` are the signal samples recorded since the subtask started (fixed, no
 gradient), z_k = signals(x_k, a_k) are the predicted samples (future signals read the current
@@ -28,7 +31,7 @@ import numpy as np
 
 from stepstl.control.dynamics import Dynamics
 from stepstl.errors import ControlError, require_package
-from stepstl.stl.ast import Formula, horizon
+from stepstl.stl.ast import And, Formula, horizon
 from stepstl.stl.robustness import robustness
 from stepstl.stl.smooth import METHODS, smooth_robustness
 
@@ -73,6 +76,17 @@ class CostConfig:
             beta * (typical margin) is about 5 to 50 (metres: 100 to 500).
         method: ``"logsumexp"`` or ``"softmax"`` (see :mod:`stepstl.stl.smooth`).
         hold_terminal: extend the predicted trace by its last sample to cover the horizon.
+        margin: m >= 0, the robustness every conjunct of the formula should keep (signal
+            units); see ``margin_weight``.
+        margin_weight: mu >= 0 (0: off, the default). Each conjunct phi_i of the formula (the
+            operands of a top-level ``and``; the formula itself otherwise) pays
+            ``mu * max(m - rho(phi_i), 0)``. The robustness is the bottleneck conjunct alone, so
+            the objective is indifferent to how close the others come, and an optimum leaves
+            them grazing (an LP vertex puts them at the bottleneck's value). Under disturbances
+            those near misses are what breaks: set m to a few times what one step of
+            disturbance moves a signal and mu to about lambda / 10. A mu much larger than lambda
+            makes small state-bound violations (priced by ``bound_weight``) worth a little
+            robustness.
     """
 
     robustness_weight: float = 1.0
@@ -82,9 +96,13 @@ class CostConfig:
     beta: float = 10.0
     method: str = "logsumexp"
     hold_terminal: bool = True
+    margin: float = 0.0
+    margin_weight: float = 0.0
 
     def __post_init__(self) -> None:
         _positive(self.robustness_weight, "CostConfig.robustness_weight")
+        _positive(self.margin, "CostConfig.margin", zero_ok=True)
+        _positive(self.margin_weight, "CostConfig.margin_weight", zero_ok=True)
         _positive(self.bound_weight, "CostConfig.bound_weight", zero_ok=True)
         _positive(self.beta, "CostConfig.beta")
         for name in ("action_weight", "state_weight"):
@@ -155,6 +173,9 @@ class Problem:
         self._quad_state = bool((self.Q > 0).any())
         self._quad_action = bool((self.R > 0).any())
         self.names = sorted(formula.signals())
+        #: the operands of a top-level ``and`` (the formula alone otherwise): what the margin
+        #: hinge of :class:`CostConfig` prices one by one
+        self.conjuncts: tuple[Formula, ...] = formula.args if isinstance(formula, And) else (formula,)
         self.past_np = {k: np.asarray(past[k], dtype=np.float64) for k in self.names} if past else {}
         self.P = next(iter(self.past_np.values())).shape[-1] if self.past_np else 0
         self.past_t = {k: torch.as_tensor(v, dtype=dtype) for k, v in self.past_np.items()}
@@ -222,6 +243,11 @@ class Problem:
         trace = self.trace(states, actions)
         rho = smooth_robustness(self.formula, trace, beta=self.cost.beta, method=self.cost.method)
         J = self._running_cost(states, actions) - self.cost.robustness_weight * rho
+        if self.cost.margin_weight > 0:
+            parts = rho[None] if len(self.conjuncts) == 1 else torch.stack([
+                smooth_robustness(c, trace, beta=self.cost.beta, method=self.cost.method)
+                for c in self.conjuncts])
+            J = J + self.cost.margin_weight * torch.relu(self.cost.margin - parts).sum(dim=0)
         if self._bounded and self.cost.bound_weight > 0:
             J = J + self.cost.bound_weight * (self._violation(states) ** 2).sum(dim=(1, 2))
         return J, rho
@@ -231,10 +257,18 @@ class Problem:
         """Exact scores of plans ``(B, H, m)``; see :class:`Evaluation`."""
         states = self.rollout(actions)
         trace = {k: v.detach().cpu().numpy() for k, v in self.trace(states, actions).items()}
-        rho = np.asarray(robustness(self.formula, trace), dtype=np.float64).reshape(-1)
+        if self.cost.margin_weight > 0:
+            # the conjuncts one by one: their minimum is the robustness, at the same cost
+            parts = np.stack([np.asarray(robustness(c, trace), dtype=np.float64).reshape(-1)
+                              for c in self.conjuncts])
+            rho = parts.min(axis=0)
+        else:
+            rho = np.asarray(robustness(self.formula, trace), dtype=np.float64).reshape(-1)
         cost = self._running_cost(states, actions)
         viol = self._violation(states)
         J = cost.cpu().numpy() - self.cost.robustness_weight * rho
+        if self.cost.margin_weight > 0:
+            J = J + self.cost.margin_weight * np.maximum(self.cost.margin - parts, 0.0).sum(axis=0)
         if self._bounded and self.cost.bound_weight > 0:
             J = J + self.cost.bound_weight * (viol ** 2).sum(dim=(1, 2)).cpu().numpy()
         return Evaluation(J, rho, viol.amax(dim=(1, 2)).cpu().numpy(), cost.cpu().numpy())
