@@ -20,13 +20,16 @@ Not a timed test: it prints tables. Threads are pinned to 1 (the machine is shar
    applied to the model each step) without noise and with velocity noise sigma = 0.05 (double
    integrators; the planner then tightens |v| <= 0.9 and, unless said otherwise, keeps a
    robustness margin of 4 sigma per conjunct; the check uses the true |v| <= 1).
-3. With ``--stlpy`` and stlpy importable: stlpy's ``DrakeSmoothSolver`` (SNOPT on stlpy's smooth
+3. The global optimum of each linear problem by stepstl's ``milp`` optimizer (HiGHS), once per
+   problem, ``--milp-time-limit`` seconds at most (default 120; 0 skips it).
+4. With ``--stlpy`` and stlpy importable: stlpy's ``DrakeSmoothSolver`` (SNOPT on stlpy's smooth
    robustness) on the same problems, same bounds and costs, once per problem.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -47,6 +50,8 @@ from stepstl.control import (
     EndEffectorConfig,
     EndEffectorKinematics,
     GradientConfig,
+    MILPConfig,
+    MILPOptimizer,
     MPCConfig,
     SamplingConfig,
 )
@@ -272,7 +277,7 @@ def run_problems(names, optimizers, default, seeds, loops):
 
 
 # --------------------------------------------------------------------------------------------
-# 3. stlpy's own solvers
+# 4. stlpy's own solvers
 
 
 def run_stlpy(names):
@@ -298,7 +303,7 @@ def run_stlpy(names):
         if name.startswith("RandomMultitarget"):
             return B.RandomMultitarget(1, 5, 2, 25, seed=0)
         if name.startswith("DoorPuzzle"):
-            return B.DoorPuzzle(25, 2)
+            return B.DoorPuzzle(get_problem(name).T, 2)
         if name.startswith("SteppingStones"):
             return B.SteppingStones(15, 15, seed=1)
         return B.NonlinearReachAvoid((7.5, 8.5), 0.75, (3.5, 5), 1.5, 15)
@@ -331,6 +336,37 @@ def run_stlpy(names):
                          "median_s": elapsed, "max_s": elapsed})
         print(f"  {name:32s} stlpy-SNOPT success {ok}  rho {rho:7.3f}  {elapsed:7.2f} s",
               flush=True)
+    return rows
+
+
+# --------------------------------------------------------------------------------------------
+# 3. the global optimum: stepstl's mixed-integer optimizer
+
+
+def run_milp(names, time_limit_s: float):
+    """One ``milp`` solve per linear problem (deterministic: no seeds). With ``optimal`` status
+    and no running cost (DoorPuzzle) the robustness is the most any plan reaches, so a negative
+    value proves the instance infeasible."""
+    rows = []
+    for name in names:
+        p = get_problem(name)
+        if p.dynamics.state_dim != 4:
+            continue
+        cfg = problem_config(p, "milp")
+        cfg = dataclasses.replace(cfg, milp=MILPConfig(time_limit_s=time_limit_s))
+        opt = MILPOptimizer(cfg.milp)
+        mpc = MPC(p.dynamics, p.formula, p.signals, cfg, optimizer=opt)
+        r = mpc.solve(p.x0)
+        rho = float(robustness(p.formula, _trace(p, r.states, r.actions)))
+        ok = rho > 0 and _bounds_held(p, r.states, r.actions)
+        status = {0: "optimal", 1: "time limit"}.get(opt.last_status, f"status {opt.last_status}")
+        binaries = opt.last_size[1]
+        rows.append({"problem": name, "optimizer": "milp (HiGHS)",
+                     "mode": f"cold, {status}, {binaries} binaries", "success": float(ok),
+                     "satisfied": float(rho > 0), "robustness": rho,
+                     "median_s": r.solve_time_s, "max_s": r.solve_time_s})
+        print(f"  {name:32s} milp      {status:10s} success {ok}  rho {rho:7.3f}  "
+              f"{r.solve_time_s:7.2f} s  ({binaries} binaries)", flush=True)
     return rows
 
 
@@ -372,6 +408,8 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-problems", action="store_true")
     ap.add_argument("--no-loops", action="store_true", help="cold solves only")
     ap.add_argument("--stlpy", action="store_true", help="also run stlpy's DrakeSmoothSolver")
+    ap.add_argument("--milp-time-limit", type=float, default=120.0,
+                    help="seconds per mixed-integer solve (0: skip that section)")
     ap.add_argument("--md", help="write the tables as markdown here")
     ap.add_argument("--json", help="write the rows as JSON here")
     ap.add_argument("--force", action="store_true", help="overwrite --md / --json files")
@@ -394,6 +432,9 @@ def main(argv=None) -> int:
     if not args.skip_problems:
         print("stlpy problems:", flush=True)
         prob_rows = run_problems(names, opts, args.default, seeds, not args.no_loops)
+        if args.milp_time_limit > 0:
+            print("global optimum (milp, HiGHS):", flush=True)
+            prob_rows += run_milp(names, args.milp_time_limit)
         if args.stlpy:
             try:
                 prob_rows += run_stlpy(names)

@@ -290,7 +290,7 @@ def test_result_is_frozen_with_a_status_enum():
 
 @pytest.mark.parametrize("make, match", [
     (lambda: MPCConfig(horizon=0), "horizon must be an integer number of steps >= 1"),
-    (lambda: MPCConfig(optimizer="ipopt"), "optimizer must be one of 'gradient', 'sampling', 'slp'"),
+    (lambda: MPCConfig(optimizer="ipopt"), "optimizer must be one of 'gradient', 'milp', 'sampling', 'slp'"),
     (lambda: MPCConfig(cost={"beta": 1}), "cost must be a CostConfig"),
     (lambda: CostConfig(beta=0), "beta must be a finite number > 0"),
     (lambda: CostConfig(robustness_weight=-1), "robustness_weight"),
@@ -341,7 +341,7 @@ def test_gripper_switches_only_when_the_precondition_holds():
 
 
 def test_benchmark_problems_are_stlpys_instances():
-    assert len(PROBLEMS) == 10
+    assert len(PROBLEMS) == 11
     e = either_or()
     assert e.T == 20 and e.x0.tolist() == [2.0, 2.0, 0.0, 0.0]
     rm = get_problem("RandomMultitarget(seed=0,T=25)")

@@ -1,8 +1,8 @@
 """STL-guided model-predictive control: dynamics models, the per-step problem, optimizers.
 
 ``torch`` is needed (autograd for the gradient optimizer and the linearizations, batched
-rollouts for all); the default ``"slp"`` optimizer also needs ``scipy`` (HiGHS LPs), imported
-when that optimizer is built. Importing :mod:`stepstl.control` imports torch; the rest of
+rollouts for all); the default ``"slp"`` optimizer and ``"milp"`` also need ``scipy`` (HiGHS),
+imported when the optimizer is built. Importing :mod:`stepstl.control` imports torch; the rest of
 stepstl does not need this package.
 """
 
@@ -16,6 +16,7 @@ from stepstl.control.dynamics import (
     Unicycle,
 )
 from stepstl.control.linearized import LinearizedConfig, LinearizedOptimizer
+from stepstl.control.milp import MILPConfig, MILPOptimizer
 from stepstl.control.mpc import MPC, OPTIMIZERS, MPCConfig, SolveResult, Status, gripper_command
 from stepstl.control.optimizers import (
     GradientConfig,
@@ -29,6 +30,6 @@ from stepstl.control.problem import CostConfig, Evaluation, Problem, SignalFn
 __all__ = [
     "MPC", "OPTIMIZERS", "CostConfig", "DoubleIntegrator", "Dynamics", "EndEffectorConfig",
     "EndEffectorKinematics", "Evaluation", "GradientConfig", "GradientOptimizer", "GripperState",
-    "LinearDynamics", "LinearizedConfig", "LinearizedOptimizer", "MPCConfig", "OptimizerOutput", "Problem", "SamplingConfig",
-    "SamplingOptimizer", "SignalFn", "SolveResult", "Status", "Unicycle", "gripper_command",
+    "LinearDynamics", "LinearizedConfig", "LinearizedOptimizer", "MILPConfig", "MILPOptimizer",
+    "MPCConfig", "OptimizerOutput", "Problem", "SamplingConfig", "SamplingOptimizer", "SignalFn", "SolveResult", "Status", "Unicycle", "gripper_command",
 ]

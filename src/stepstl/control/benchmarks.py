@@ -232,6 +232,9 @@ PROBLEMS: dict[str, Callable[[], BenchmarkProblem]] = {
     "NarrowPassage(T=25)": lambda: narrow_passage(25),
     "RandomMultitarget(seed=0,T=25)": lambda: random_multitarget(25, seed=0),
     "DoorPuzzle(N=2,T=25)": lambda: door_puzzle(25, 2),
+    # T = 25 admits no satisfying plan (the mixed-integer optimum is -0.05, see bench/README.md);
+    # five more steps make the same puzzle feasible
+    "DoorPuzzle(N=2,T=30)": lambda: door_puzzle(30, 2),
     "SteppingStones(seed=1,T=15)": lambda: stepping_stones(15, seed=1),
     "NonlinearReachAvoid(T=15)": lambda: nonlinear_reach_avoid(15),
 }

@@ -35,6 +35,7 @@ import numpy as np
 
 from stepstl.control.dynamics import Dynamics, GripperState
 from stepstl.control.linearized import LinearizedConfig, LinearizedOptimizer
+from stepstl.control.milp import MILPConfig, MILPOptimizer
 from stepstl.control.optimizers import (
     GradientConfig,
     GradientOptimizer,
@@ -51,7 +52,7 @@ torch = require_package("torch", extra="torch", purpose="STL-guided MPC")
 log = logging.getLogger(__name__)
 
 #: Optimizer names accepted by :class:`MPCConfig`.
-OPTIMIZERS = ("gradient", "sampling", "slp")
+OPTIMIZERS = ("gradient", "milp", "sampling", "slp")
 
 
 class Status(str, Enum):
@@ -113,12 +114,15 @@ class MPCConfig:
             in a fixed-length trajectory problem); needs a bounded formula.
         optimizer: ``"slp"`` (default: sequential LP on mode-fixed exact robustness, the best
             in ``bench/mpc_speed.py`` on success and latency), ``"sampling"`` (CEM / MPPI) or
-            ``"gradient"`` (Adam on smooth robustness); ignored when an optimizer is passed to
+            ``"gradient"`` (Adam on smooth robustness), or ``"milp"`` (the global optimum by
+            mixed-integer programming, for linear models and signals only, seconds per solve:
+            see :mod:`stepstl.control.milp`); ignored when an optimizer is passed to
             :class:`MPC`.
         cost: objective weights.
         gradient: settings of the gradient optimizer.
         sampling: settings of the sampling optimizer.
         linearized: settings of the sequential-LP optimizer (``"slp"``).
+        milp: settings of the mixed-integer optimizer (``"milp"``).
         seed: seed of the default random generator.
     """
 
@@ -129,6 +133,7 @@ class MPCConfig:
     gradient: GradientConfig = field(default_factory=GradientConfig)
     sampling: SamplingConfig = field(default_factory=SamplingConfig)
     linearized: LinearizedConfig = field(default_factory=LinearizedConfig)
+    milp: MILPConfig = field(default_factory=MILPConfig)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -144,7 +149,8 @@ class MPCConfig:
                 f"{self.optimizer!r}"
             )
         for name, kind in (("cost", CostConfig), ("gradient", GradientConfig),
-                           ("sampling", SamplingConfig), ("linearized", LinearizedConfig)):
+                           ("sampling", SamplingConfig), ("linearized", LinearizedConfig),
+                           ("milp", MILPConfig)):
             if not isinstance(getattr(self, name), kind):
                 raise ControlError(
                     f"MPCConfig.{name} must be a {kind.__name__}, got "
@@ -160,6 +166,8 @@ def make_optimizer(config: MPCConfig) -> Optimizer:
         return GradientOptimizer(config.gradient)
     if config.optimizer == "sampling":
         return SamplingOptimizer(config.sampling)
+    if config.optimizer == "milp":
+        return MILPOptimizer(config.milp)
     return LinearizedOptimizer(config.linearized)
 
 
