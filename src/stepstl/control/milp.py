@@ -28,14 +28,17 @@ is solved here). Nonlinear models or signals raise :class:`~stepstl.errors.Contr
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from stepstl.control.linearized import LinearizedOptimizer
-from stepstl.control.optimizers import OptimizerOutput
+from stepstl.control.optimizers import OptimizerOutput, _pos
 from stepstl.control.problem import Problem
 from stepstl.errors import ControlError, require_package
 from stepstl.stl.ast import (
@@ -76,11 +79,26 @@ class MILPConfig:
     def __post_init__(self) -> None:
         for name, zero_ok in (("time_limit_s", False), ("mip_rel_gap", True),
                               ("robustness_cap", False), ("linearity_tol", True)):
-            value = getattr(self, name)
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-            if not ok or (value < 0 if zero_ok else value <= 0):
-                bound = ">= 0" if zero_ok else "> 0"
-                raise ControlError(f"MILPConfig.{name} must be a finite number {bound}, got {value!r}")
+            _pos(getattr(self, name), f"MILPConfig.{name}", zero_ok=zero_ok)
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence file descriptor 1 for the duration: HiGHS's MIP solver prints debugging lines
+    ("HighsMipSolverData::...") from C++ even with ``disp=False``."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real stdout (an embedded interpreter): nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 class _Program:
@@ -109,7 +127,13 @@ _Expr = tuple[dict[int, float], float]
 
 
 class MILPOptimizer:
-    """Global optimizer by mixed-integer programming; see the module docstring."""
+    """Global optimizer by mixed-integer programming; see the module docstring.
+
+    ``optimize`` solves from scratch: the warm start and the random generator are not used, and
+    the result is deterministic. After a solve, ``last_status`` (HiGHS: 0 optimal, 1 time limit),
+    ``last_bound`` (the program's robustness variable), ``last_size`` (columns, binaries, rows)
+    and ``last_solve_s`` describe it.
+    """
 
     def __init__(self, config: MILPConfig = MILPConfig()) -> None:
         if not isinstance(config, MILPConfig):
@@ -157,8 +181,8 @@ class MILPOptimizer:
         cap = cfg.robustness_cap
 
         def sample(pred: Predicate, t: int) -> _Expr:
-            const, coefs = -pred.threshold, {}
             # value = sign * (sum_k c_k z_k - threshold), as stepstl.stl.robustness
+            const = -pred.threshold
             if t < P:
                 v = sum(c * problem.past_np[k][t] for k, c in pred.terms) - pred.threshold
                 return {}, pred.sign * float(v)
@@ -331,10 +355,11 @@ class MILPOptimizer:
         ub = np.array([hi for _, _, hi in prog.rows])
         bounds = self._bounds(np.concatenate([lo_u, prog.lower]), np.concatenate([hi_u, prog.upper]))
         t0 = time.perf_counter()
-        res = self._milp(c, integrality=np.asarray(prog.integer), bounds=bounds,
-                         constraints=self._constraint(A.tocsr(), lb, ub),
-                         options={"time_limit": cfg.time_limit_s, "mip_rel_gap": cfg.mip_rel_gap,
-                                  "disp": False})
+        with _quiet_stdout():
+            res = self._milp(c, integrality=np.asarray(prog.integer), bounds=bounds,
+                             constraints=self._constraint(A.tocsr(), lb, ub),
+                             options={"time_limit": cfg.time_limit_s,
+                                      "mip_rel_gap": cfg.mip_rel_gap, "disp": False})
         self.last_solve_s = time.perf_counter() - t0
         self.last_status = res.status
         self.last_size = (prog.n, int(sum(prog.integer)), len(prog.rows))
