@@ -343,30 +343,38 @@ def run_stlpy(names):
 # 3. the global optimum: stepstl's mixed-integer optimizer
 
 
-def run_milp(names, time_limit_s: float):
-    """One ``milp`` solve per linear problem (deterministic: no seeds). With ``optimal`` status
-    and no running cost (DoorPuzzle) the robustness is the most any plan reaches, so a negative
-    value proves the instance infeasible."""
+def run_milp(names, time_limit_s: float, sigma: float = 0.05):
+    """One ``milp`` solve per linear problem (deterministic: no seeds), on the problem's model
+    and on the noisy loops' tightened one (|v| <= 1 - 2 sigma, at most 60 s). With ``optimal``
+    status and no running cost the robustness is the most any plan reaches: a negative value
+    proves the instance infeasible, and the tightened optimum bounds the margin any controller
+    keeps under the noise."""
     rows = []
+    warm = get_problem("ReachAvoid(T=10)")  # untimed: torch.func's first Jacobian compiles
+    MPC(warm.dynamics, warm.formula, warm.signals, problem_config(warm, "milp")).solve(warm.x0)
     for name in names:
         p = get_problem(name)
         if p.dynamics.state_dim != 4:
             continue
-        cfg = problem_config(p, "milp")
-        cfg = dataclasses.replace(cfg, milp=MILPConfig(time_limit_s=time_limit_s))
-        opt = MILPOptimizer(cfg.milp)
-        mpc = MPC(p.dynamics, p.formula, p.signals, cfg, optimizer=opt)
-        r = mpc.solve(p.x0)
-        rho = float(robustness(p.formula, _trace(p, r.states, r.actions)))
-        ok = rho > 0 and _bounds_held(p, r.states, r.actions)
-        status = {0: "optimal", 1: "time limit"}.get(opt.last_status, f"status {opt.last_status}")
-        binaries = opt.last_size[1]
-        rows.append({"problem": name, "optimizer": "milp (HiGHS)",
-                     "mode": f"cold, {status}, {binaries} binaries", "success": float(ok),
-                     "satisfied": float(rho > 0), "robustness": rho,
-                     "median_s": r.solve_time_s, "max_s": r.solve_time_s})
-        print(f"  {name:32s} milp      {status:10s} success {ok}  rho {rho:7.3f}  "
-              f"{r.solve_time_s:7.2f} s  ({binaries} binaries)", flush=True)
+        tight = DoubleIntegrator(2, p_low=p.dynamics.state_low[:2],
+                                 p_high=p.dynamics.state_high[:2], v_max=1.0 - 2 * sigma)
+        for model, label, limit in ((p.dynamics, "", time_limit_s),
+                                    (tight, f", |v| <= {1 - 2 * sigma:g}", min(time_limit_s, 60.0))):
+            cfg = dataclasses.replace(problem_config(p, "milp"),
+                                      milp=MILPConfig(time_limit_s=limit))
+            opt = MILPOptimizer(cfg.milp)
+            r = MPC(model, p.formula, p.signals, cfg, optimizer=opt).solve(p.x0)
+            rho = float(robustness(p.formula, _trace(p, r.states, r.actions)))
+            ok = rho > 0 and _bounds_held(p, r.states, r.actions)
+            status = {0: "optimal", 1: "time limit"}.get(opt.last_status,
+                                                         f"status {opt.last_status}")
+            binaries = opt.last_size[1]
+            rows.append({"problem": name, "optimizer": "milp (HiGHS)",
+                         "mode": f"cold{label}, {status}, {binaries} binaries",
+                         "success": float(ok), "satisfied": float(rho > 0), "robustness": rho,
+                         "median_s": r.solve_time_s, "max_s": r.solve_time_s})
+            print(f"  {name:32s} milp{label:12s} {status:10s} success {ok}  rho {rho:7.3f}  "
+                  f"{r.solve_time_s:7.2f} s  ({binaries} binaries)", flush=True)
     return rows
 
 

@@ -14,7 +14,6 @@ from stepstl.control import (
     EndEffectorKinematics,
     GradientConfig,
     GripperState,
-    LinearizedOptimizer,
     MPCConfig,
     Problem,
     SamplingConfig,
@@ -31,7 +30,7 @@ from stepstl.control.benchmarks import (
     reach_avoid,
 )
 from stepstl.control.dynamics import DoubleIntegrator
-from stepstl.control.linearized import LinearizedConfig, active_pieces, node_values
+from stepstl.control.linearized import LinearizedConfig, active_pieces, linearize, node_values
 from stepstl.errors import ControlError, RegistryError
 from stepstl.stl import And, F, G, Not, Or, U, parse, signal
 from stepstl.stl.robustness import predicate_values, robustness
@@ -266,7 +265,7 @@ def test_slp_linearizes_a_stepped_rollout_like_forward_mode_through_it():
         return torch.cat([sig["r"].reshape(-1), sig["speed"].reshape(-1), x.reshape(-1)])
 
     jac = torch.func.jacfwd(reference)(u.reshape(-1)).numpy()
-    z, Jz, x, Jx = LinearizedOptimizer()._linearize(problem, u)
+    z, Jz, x, Jx = linearize(problem, u)
     L = H + 1
     np.testing.assert_allclose(Jz["r"], jac[:L], atol=1e-12)
     np.testing.assert_allclose(Jz["speed"], jac[L:2 * L], atol=1e-12)

@@ -283,6 +283,82 @@ class LinearizedConfig:
         _pos(self.tol, "LinearizedConfig.tol", zero_ok=True)
 
 
+def linearize(problem: Problem, u: Tensor):
+    """Signals ``{name: (H+1,)}`` along plan ``u (H, m)``, their Jacobians
+    ``{name: (H+1, H*m)}``, the states ``(H+1, n)`` and theirs ``(H+1, n, H*m)``."""
+    if type(problem.dynamics).rollout is _Base.rollout:
+        return _linearize_by_steps(problem, u)
+    # a closed-form rollout (one einsum or cumsum): forward mode through it is cheap
+    H, m = problem.H, problem.dynamics.action_dim
+    names = problem.names
+
+    def f(flat: Tensor) -> Tensor:
+        a = flat.reshape(1, H, m)
+        x = problem.rollout(a)
+        sig = problem.signals(x, a)
+        return torch.cat([sig[k].reshape(-1) for k in names] + [x.reshape(-1)])
+
+    flat = u.reshape(-1).detach()
+    with torch.no_grad():
+        val = f(flat)
+    jac = torch.func.jacfwd(f)(flat)
+    L = H + 1
+    z = {k: val[i * L:(i + 1) * L].numpy() for i, k in enumerate(names)}
+    Jz = {k: jac[i * L:(i + 1) * L].numpy() for i, k in enumerate(names)}
+    off = len(names) * L
+    n = problem.dynamics.state_dim
+    x = val[off:].reshape(L, n).numpy()
+    Jx = jac[off:].reshape(L, n, H * m).numpy()
+    return z, Jz, x, Jx
+
+def _linearize_by_steps(problem: Problem, u: Tensor):
+    """:func:`linearize` for a rollout that loops over ``step``, by the chain rule.
+
+    With A_k = dx_{k+1}/dx_k and B_k = dx_{k+1}/du_k along the plan, the state Jacobian is
+    Jx_0 = 0, Jx_{k+1} = A_k Jx_k + [B_k at the columns of u_k], and the signals' is
+    Jz = dz/dx Jx + dz/du. Forward mode through the loop would instead pay torch.func's
+    per-operation overhead H times over H*m tangents (17 ms against 2 ms for the unicycle
+    at H = 15); the two agree to rounding.
+    """
+    H, m, n = problem.H, problem.dynamics.action_dim, problem.dynamics.state_dim
+    L = H + 1
+    names = problem.names
+    a = u.reshape(1, H, m).detach()
+    with torch.no_grad():
+        x = problem.rollout(a)[0]
+    # one batched step over the horizon; rows do not interact, so the gradient of output j
+    # summed over the rows holds row j of [A_k | B_k] for every k: n reverse passes in all
+    xs = x[:H].clone().requires_grad_(True)
+    us = a[0].clone().requires_grad_(True)
+    A, B = np.zeros((H, n, n)), np.zeros((H, n, m))
+    with torch.enable_grad():
+        y = problem.dynamics.step(xs, us)
+        for j in range(n if y.requires_grad else 0):
+            gx, gu = torch.autograd.grad(y[:, j].sum(), (xs, us), retain_graph=j < n - 1,
+                                         allow_unused=True)
+            if gx is not None:
+                A[:, j] = gx.numpy()
+            if gu is not None:
+                B[:, j] = gu.numpy()
+    Jx = np.zeros((L, n, H * m))
+    for k in range(H):
+        Jx[k + 1] = A[k] @ Jx[k]
+        Jx[k + 1, :, k * m:(k + 1) * m] += B[k]
+
+    def signals(flat_x: Tensor, flat_a: Tensor) -> Tensor:
+        sig = problem.signals(flat_x.reshape(1, L, n), flat_a.reshape(1, H, m))
+        return torch.cat([sig[k].reshape(-1) for k in names])
+
+    flat_x, flat_a = x.reshape(-1), a.reshape(-1)
+    with torch.no_grad():
+        val = signals(flat_x, flat_a).numpy()
+    dz_dx, dz_du = torch.func.jacrev(signals, argnums=(0, 1))(flat_x, flat_a)
+    jac = dz_dx.numpy() @ Jx.reshape(L * n, H * m) + dz_du.numpy()
+    z = {k: val[i * L:(i + 1) * L] for i, k in enumerate(names)}
+    Jz = {k: jac[i * L:(i + 1) * L] for i, k in enumerate(names)}
+    return z, Jz, x.numpy(), Jx
+
+
 class LinearizedOptimizer:
     """Sequential LP on mode-fixed exact robustness; see the module docstring."""
 
@@ -295,81 +371,6 @@ class LinearizedOptimizer:
             "scipy.optimize", extra="torch", purpose="the 'slp' MPC optimizer (HiGHS LPs)"
         ).linprog
 
-    # -- linearization ------------------------------------------------------------------------
-    def _linearize(self, problem: Problem, u: Tensor):
-        """Signals ``{name: (H+1,)}``, their Jacobians ``{name: (H+1, H*m)}``, states and theirs."""
-        if type(problem.dynamics).rollout is _Base.rollout:
-            return self._linearize_by_steps(problem, u)
-        # a closed-form rollout (one einsum or cumsum): forward mode through it is cheap
-        H, m = problem.H, problem.dynamics.action_dim
-        names = problem.names
-
-        def f(flat: Tensor) -> Tensor:
-            a = flat.reshape(1, H, m)
-            x = problem.rollout(a)
-            sig = problem.signals(x, a)
-            return torch.cat([sig[k].reshape(-1) for k in names] + [x.reshape(-1)])
-
-        flat = u.reshape(-1).detach()
-        with torch.no_grad():
-            val = f(flat)
-        jac = torch.func.jacfwd(f)(flat)
-        L = H + 1
-        z = {k: val[i * L:(i + 1) * L].numpy() for i, k in enumerate(names)}
-        Jz = {k: jac[i * L:(i + 1) * L].numpy() for i, k in enumerate(names)}
-        off = len(names) * L
-        n = problem.dynamics.state_dim
-        x = val[off:].reshape(L, n).numpy()
-        Jx = jac[off:].reshape(L, n, H * m).numpy()
-        return z, Jz, x, Jx
-
-    def _linearize_by_steps(self, problem: Problem, u: Tensor):
-        """:meth:`_linearize` for a rollout that loops over ``step``, by the chain rule.
-
-        With A_k = dx_{k+1}/dx_k and B_k = dx_{k+1}/du_k along the plan, the state Jacobian is
-        Jx_0 = 0, Jx_{k+1} = A_k Jx_k + [B_k at the columns of u_k], and the signals' is
-        Jz = dz/dx Jx + dz/du. Forward mode through the loop would instead pay torch.func's
-        per-operation overhead H times over H*m tangents (17 ms against 2 ms for the unicycle
-        at H = 15); the two agree to rounding.
-        """
-        H, m, n = problem.H, problem.dynamics.action_dim, problem.dynamics.state_dim
-        L = H + 1
-        names = problem.names
-        a = u.reshape(1, H, m).detach()
-        with torch.no_grad():
-            x = problem.rollout(a)[0]
-        # one batched step over the horizon; rows do not interact, so the gradient of output j
-        # summed over the rows holds row j of [A_k | B_k] for every k: n reverse passes in all
-        xs = x[:H].clone().requires_grad_(True)
-        us = a[0].clone().requires_grad_(True)
-        A, B = np.zeros((H, n, n)), np.zeros((H, n, m))
-        with torch.enable_grad():
-            y = problem.dynamics.step(xs, us)
-            for j in range(n if y.requires_grad else 0):
-                gx, gu = torch.autograd.grad(y[:, j].sum(), (xs, us), retain_graph=j < n - 1,
-                                             allow_unused=True)
-                if gx is not None:
-                    A[:, j] = gx.numpy()
-                if gu is not None:
-                    B[:, j] = gu.numpy()
-        Jx = np.zeros((L, n, H * m))
-        for k in range(H):
-            Jx[k + 1] = A[k] @ Jx[k]
-            Jx[k + 1, :, k * m:(k + 1) * m] += B[k]
-
-        def signals(flat_x: Tensor, flat_a: Tensor) -> Tensor:
-            sig = problem.signals(flat_x.reshape(1, L, n), flat_a.reshape(1, H, m))
-            return torch.cat([sig[k].reshape(-1) for k in names])
-
-        flat_x, flat_a = x.reshape(-1), a.reshape(-1)
-        with torch.no_grad():
-            val = signals(flat_x, flat_a).numpy()
-        dz_dx, dz_du = torch.func.jacrev(signals, argnums=(0, 1))(flat_x, flat_a)
-        jac = dz_dx.numpy() @ Jx.reshape(L * n, H * m) + dz_du.numpy()
-        z = {k: val[i * L:(i + 1) * L] for i, k in enumerate(names)}
-        Jz = {k: jac[i * L:(i + 1) * L] for i, k in enumerate(names)}
-        return z, Jz, x.numpy(), Jx
-
     def _lp_step(self, problem: Problem, u: Tensor, delta: float) -> tuple[np.ndarray, list] | None:
         """Solve the LP at plan ``u (H, m)``.
 
@@ -379,7 +380,7 @@ class LinearizedOptimizer:
         """
         H, m = problem.H, problem.dynamics.action_dim
         P = problem.P
-        z, Jz, x, Jx = self._linearize(problem, u)
+        z, Jz, x, Jx = linearize(problem, u)
         N = problem.length
         trace = {}
         for k in problem.names:
@@ -390,7 +391,14 @@ class LinearizedOptimizer:
                 parts.append(np.repeat(z[k][-1:], pad))
             trace[k] = np.concatenate(parts)
         values = node_values(problem.formula, trace, N)
-        pieces = active_pieces(problem.formula, values, N, 0, free_from=P)
+        parts = None  # per conjunct, for the margin hinges
+        if problem.cost.margin_weight > 0:
+            parts = [active_pieces(c, values, N, 0, free_from=P) for c in problem.conjuncts]
+        if parts is not None and math.isfinite(values[problem.formula][0]):
+            # an `and` walks its operands in order: its pieces are theirs, joined
+            pieces = list(dict.fromkeys(p for part in parts for p in part))
+        else:
+            pieces = active_pieces(problem.formula, values, N, 0, free_from=P)
         nu = H * m
         rows: dict[tuple, tuple[np.ndarray, float]] = {}
         for pred, t, sign in pieces:
@@ -461,7 +469,7 @@ class LinearizedOptimizer:
         lift = self._lifted(rows)
         c[:nu] = -self.config.spread_weight * sum(rows[k][0] for k in lift) / len(lift)
         A, b = np.asarray(A), np.asarray(b)
-        hinges = self._hinges(problem, values, rows, N)
+        hinges = self._hinges(problem, values, rows, parts) if parts else []
         if hinges:
             # the cost's margin hinge, mu * max(m - rho_i, 0) per conjunct i, as variables
             # h_i >= 0 with h_i >= m - piece for each of the conjunct's changeable pieces
@@ -484,22 +492,20 @@ class LinearizedOptimizer:
         return res.x[:nu].reshape(H, m), (lift, list(rows))
 
     @staticmethod
-    def _hinges(problem: Problem, values: dict, rows: dict, n: int) -> list[list]:
+    def _hinges(problem: Problem, values: dict, rows: dict, parts: list) -> list[list]:
         """Per conjunct under twice the margin, the keys of its changeable pieces (the LP rows
         its hinge bounds). Left out: a conjunct whose value is a recorded sample (a past near
         miss of a ``G``, a past visit that keeps an ``F`` at the margin), since no step changes
-        its hinge, and conjuncts further above the margin, to keep the LP small."""
+        its hinge, and conjuncts further above the margin, to keep the LP small. ``parts``
+        holds each conjunct's active pieces."""
         m, P, H = problem.cost.margin, problem.P, problem.H
-        if problem.cost.margin_weight <= 0:
-            return []
         out = []
-        for conj in problem.conjuncts:
+        for conj, part in zip(problem.conjuncts, parts):
             value = float(values[conj][0])
             if not value < 2 * m:
                 continue
             keys = list(dict.fromkeys(
-                (pred, P + min(t - P, H), sign)
-                for pred, t, sign in active_pieces(conj, values, n, 0, free_from=P) if t >= P))
+                (pred, P + min(t - P, H), sign) for pred, t, sign in part if t >= P))
             keys = [k for k in keys if k in rows]
             if not keys:
                 continue
@@ -667,4 +673,4 @@ def _slice(ev, start: int):
                     ev.cost[start:])
 
 
-__all__ = ["LinearizedConfig", "LinearizedOptimizer", "active_pieces", "node_values"]
+__all__ = ["LinearizedConfig", "LinearizedOptimizer", "active_pieces", "linearize", "node_values"]

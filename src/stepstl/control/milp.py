@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stepstl.control.linearized import LinearizedOptimizer
+from stepstl.control.linearized import linearize
 from stepstl.control.optimizers import OptimizerOutput, _pos
 from stepstl.control.problem import Problem
 from stepstl.errors import ControlError, require_package
@@ -150,7 +150,7 @@ class MILPOptimizer:
         theirs; checked against the rollout at a random plan."""
         H, m = problem.H, problem.dynamics.action_dim
         zero = torch.zeros((H, m), dtype=problem.dtype)
-        z, Jz, x, Jx = LinearizedOptimizer()._linearize(problem, zero)
+        z, Jz, x, Jx = linearize(problem, zero)
         gen = torch.Generator().manual_seed(0)
         probe = problem.sample_uniform(1, gen)
         flat = probe[0].reshape(-1).numpy()
