@@ -2,7 +2,8 @@
 
 Run::
 
-    python bench/mpc_speed.py                       # everything ours, ~15-25 min on 2 shared cores
+    python bench/mpc_speed.py                       # everything ours, ~45 min on 2 shared cores
+    python bench/mpc_speed.py --milp-time-limit 0   # without the mixed-integer section, ~28 min
     python bench/mpc_speed.py --quick               # 3 seeds, fewer problems
     python bench/mpc_speed.py --md /tmp/mpc.md --json /tmp/mpc.json   # tables recorded in bench/README.md
     bench/.venv-stlpy/bin/python bench/mpc_speed.py --stlpy   # also stlpy's own solvers

@@ -5,8 +5,8 @@ For actions a_{0:H-1} from the current state x_0, with predicted states x_{0:H} 
     J(a) = sum_k a_k^T R a_k + sum_k x_k^T Q x_k + w_b sum_k |viol(x_k)|^2
            - lambda * rho + mu sum_i max(m - rho_i, 0)
 
-with rho = rho_beta(z_past ++ z_{0:H} ++ hold, phi, 0) and rho_i the same for the conjuncts of
-phi (the operands of a top-level ``and``), whose minimum rho is; mu = 0 by default.
+with rho = rho_beta(z_past ++ z_{0:H} ++ hold, phi, 0) and rho_i the same for each conjunct of
+phi (the operands of a top-level ``and``; rho is their minimum); mu = 0 by default.
 
 where ``z_past`` are the signal samples recorded since the subtask started (fixed, no
 gradient), z_k = signals(x_k, a_k) are the predicted samples (future signals read the current
@@ -84,7 +84,8 @@ class CostConfig:
             the objective is indifferent to how close the others come, and an optimum leaves
             them grazing (an LP vertex puts them at the bottleneck's value). Under disturbances
             those near misses are what breaks: set m to a few times what one step of
-            disturbance moves a signal and mu to about lambda / 10. A mu much larger than lambda
+            disturbance moves a signal and mu to a few tenths of lambda (the benchmark's noisy
+            loops: m = 4 sigma, mu = 0.3 lambda). A mu much larger than lambda
             makes small state-bound violations (priced by ``bound_weight``) worth a little
             robustness.
     """
