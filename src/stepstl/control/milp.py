@@ -246,6 +246,8 @@ class MILPOptimizer:
                 return {}, best_const
             if best_const > -math.inf:
                 free.append(({}, best_const))
+            if len(free) == 1:
+                return free[0]
             r = prog.var(-cap, cap)
             zs = []
             for coefs, c in free:
