@@ -311,6 +311,7 @@ def linearize(problem: Problem, u: Tensor):
     Jx = jac[off:].reshape(L, n, H * m).numpy()
     return z, Jz, x, Jx
 
+
 def _linearize_by_steps(problem: Problem, u: Tensor):
     """:func:`linearize` for a rollout that loops over ``step``, by the chain rule.
 
@@ -391,12 +392,12 @@ class LinearizedOptimizer:
                 parts.append(np.repeat(z[k][-1:], pad))
             trace[k] = np.concatenate(parts)
         values = node_values(problem.formula, trace, N)
-        parts = None  # per conjunct, for the margin hinges
+        by_conjunct = None  # each conjunct's pieces, for the margin hinges
         if problem.cost.margin_weight > 0:
-            parts = [active_pieces(c, values, N, 0, free_from=P) for c in problem.conjuncts]
-        if parts is not None and math.isfinite(values[problem.formula][0]):
+            by_conjunct = [active_pieces(c, values, N, 0, free_from=P) for c in problem.conjuncts]
+        if by_conjunct is not None and math.isfinite(values[problem.formula][0]):
             # an `and` walks its operands in order: its pieces are theirs, joined
-            pieces = list(dict.fromkeys(p for part in parts for p in part))
+            pieces = list(dict.fromkeys(p for part in by_conjunct for p in part))
         else:
             pieces = active_pieces(problem.formula, values, N, 0, free_from=P)
         nu = H * m
@@ -469,7 +470,7 @@ class LinearizedOptimizer:
         lift = self._lifted(rows)
         c[:nu] = -self.config.spread_weight * sum(rows[k][0] for k in lift) / len(lift)
         A, b = np.asarray(A), np.asarray(b)
-        hinges = self._hinges(problem, values, rows, parts) if parts else []
+        hinges = self._hinges(problem, values, rows, by_conjunct) if by_conjunct else []
         if hinges:
             # the cost's margin hinge, mu * max(m - rho_i, 0) per conjunct i, as variables
             # h_i >= 0 with h_i >= m - piece for each of the conjunct's changeable pieces

@@ -139,6 +139,10 @@ class MILPOptimizer:
         if not isinstance(config, MILPConfig):
             raise ControlError(f"expected a MILPConfig, got {type(config).__name__}")
         self.config = config
+        self.last_status: int | None = None
+        self.last_bound: float | None = None
+        self.last_size: tuple[int, int, int] | None = None
+        self.last_solve_s: float | None = None
         opt = require_package("scipy.optimize", extra="torch",
                               purpose="the 'milp' MPC optimizer (HiGHS)")
         self._milp, self._constraint, self._bounds = opt.milp, opt.LinearConstraint, opt.Bounds
