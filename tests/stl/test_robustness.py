@@ -205,3 +205,49 @@ def test_robustness_at_t_validates_only_the_samples_it_reads():
         robustness(phi, {"x": x}, 45)
     with pytest.raises(TraceError, match="at index 50"):
         robustness_signal(phi, {"x": x})
+
+
+# --------------------------------------------------------------------------------------------
+# The compiled plan for robustness at one step (both backends, against the whole signal)
+
+
+@pytest.mark.parametrize("use_numpy", [True, False], ids=["numpy-backend", "list-backend"])
+@given(phi=formulas(bounded=True), trace=traces(max_len=40), data=st.data())
+def test_plan_equals_the_signal_on_both_backends(use_numpy, phi, trace, data):
+    from stepstl.stl.plan import Plan
+
+    p = Plan(phi, numpy_backend=use_numpy)
+    t = data.draw(st.integers(0, len(trace["x"]) - 1))
+    expected = robustness_signal(phi, trace)[t]
+    got = p.at(trace, t)
+    if not phi.signals():
+        assert got is None  # no signal to take the length from: the general path decides
+    else:
+        assert got == expected
+        assert p.numpy_backend == use_numpy
+
+
+def test_plan_leaves_non_plain_inputs_to_the_general_path():
+    from stepstl.stl.plan import Plan
+
+    p = Plan(parse("G[0,3](x > 0)"))
+    x = np.array([1.0, 2.0, 3.0])
+    assert p.at({"x": x}, 0) == 1.0
+    assert p.at({"x": x.astype(np.float32)}, 0) is None
+    assert p.at({"x": [1.0, 2.0]}, 0) is None
+    assert p.at({"x": x}, np.int64(0)) is None
+    assert p.at({"x": np.array([1.0, np.nan, 2.0])}, 0) is None
+    assert p.at({"x": x}, 5) is None
+    with pytest.raises(TraceError, match="non-finite sample"):
+        robustness(parse("G[0,3](x > 0)"), {"x": np.array([1.0, np.inf])}, 0)
+
+
+def test_robustness_at_t_nan_from_finite_samples_is_refused():
+    phi = parse("2*x + 2*y > 0")
+    trace = {"x": np.array([1e308, 1.0]), "y": np.array([-1e308, 1.0])}
+    with pytest.raises(TraceError, match="overflow"):
+        robustness(phi, trace, 0)
+    with pytest.raises(TraceError, match="overflow"):
+        robustness_signal(phi, trace)
+    with pytest.raises(TraceError, match="overflow"):
+        robustness(phi, {k: list(v) for k, v in trace.items()}, 0)

@@ -413,6 +413,11 @@ def to_steps(lo: Number, hi: Number, dt: float | None, what: str = "interval") -
             out.append(bound)
             continue
         steps = bound / dt
+        if math.isinf(steps):
+            raise FormulaError(
+                f"{what} bound {bound} s is {steps} steps of dt = {dt} s, beyond float64; "
+                "use a shorter interval or a larger dt (write inf for an open end)"
+            )
         nearest = round(steps)
         if abs(steps - nearest) > 1e-9 * max(1.0, abs(steps)):
             raise FormulaError(

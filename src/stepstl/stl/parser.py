@@ -4,6 +4,10 @@ The grammar is package data (``stl.lark``). Accepted spellings: ``G``/``always``
 ``F``/``eventually``, ``U``/``until``, ``&``/``&&``/``and``, ``|``/``||``/``or``,
 ``!``/``~``/``not``, ``->``/``=>``/``implies``, ``true``/``false``; intervals as ``[a,b]`` or
 ``[a:b]``, ``inf`` for an open end, and a missing interval meaning ``[0,inf]``.
+
+Limits: operators nest at most :data:`MAX_NESTING` deep, and every number written must be a
+finite float64 (``1e400`` is refused, never read as ``inf``: write ``inf`` for an open end).
+Both are reported as :class:`~stepstl.errors.StlSyntaxError` at the offending token.
 """
 
 from __future__ import annotations
@@ -12,13 +16,19 @@ import math
 from functools import lru_cache
 from importlib import resources
 
-from lark import Lark, Token, Transformer, UnexpectedInput, v_args
+from lark import Lark, Token, Transformer, Tree, UnexpectedInput, v_args
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedToken, VisitError
 
 from stepstl.errors import FormulaError, StepError, StlSyntaxError
 from stepstl.stl.ast import (
     TRUE, Always, And, Eventually, Formula, Implies, Not, Or, Predicate, Until, to_steps,
 )
+
+#: Deepest nesting of operators (not, and, or, implies, F, G, U) that parse() accepts. Every
+#: semantics walks the tree recursively; 200 levels stay far from Python's recursion limit.
+MAX_NESTING = 200
+
+_OPERATORS = frozenset({"not_", "eventually", "always", "until", "and_", "or_", "implies"})
 
 _FRIENDLY = {
     "IMPLIES": "'->'", "OR": "'|'", "AND": "'&'", "UNTIL": "'U'", "NOT": "'!'",
@@ -53,24 +63,39 @@ class _Build(Transformer):
             message, text=self.text, line=token.line or 1, column=token.column or 1, hint=hint
         )
 
+    def _number(self, token: Token) -> float:
+        value = float(token)
+        if math.isinf(value):
+            raise self._error(
+                token,
+                f"number {str(token)!r} is too large for a float64 (max about 1.8e308)",
+                "use a smaller number (rescale the signal), or 'inf' for an open interval end",
+            )
+        return value
+
     # --- arithmetic ----------------------------------------------------------------------
     def var(self, items):
         return [(str(items[0]), 1.0)], 0.0
 
     def coef_var(self, items):
-        return [(str(items[1]), float(items[0]))], 0.0
+        return [(str(items[1]), self._number(items[0]))], 0.0
 
     def var_coef(self, items):
-        return [(str(items[0]), float(items[1]))], 0.0
+        return [(str(items[0]), self._number(items[1]))], 0.0
 
     def var_div(self, items):
         name, den = items
-        if float(den) == 0.0:
+        value = self._number(den)
+        if value == 0.0:
             raise self._error(den, "division by zero", "divide by a nonzero number")
-        return [(str(name), 1.0 / float(den))], 0.0
+        if math.isinf(1.0 / value):
+            raise self._error(
+                den, f"dividing by {str(den)!r} overflows float64", "divide by a larger number"
+            )
+        return [(str(name), 1.0 / value)], 0.0
 
     def const(self, items):
-        return [], float(items[0])
+        return [], self._number(items[0])
 
     def sum(self, items):
         terms: dict[str, float] = {}
@@ -101,13 +126,16 @@ class _Build(Transformer):
                 "every predicate compares a signal (or a linear combination of signals) to a "
                 "number, e.g. 'x >= 0.5' or 'x - y > 0'",
             )
-        return Predicate(kept, str(op), roff - loff)
+        try:
+            return Predicate(kept, str(op), roff - loff)
+        except FormulaError as exc:  # coefficients or constants that overflow when combined
+            raise self._error(op, "invalid predicate", str(exc)) from None
 
     # --- intervals -----------------------------------------------------------------------
     def bound(self, items):
         sign = -1.0 if len(items) == 2 and items[0] == "-" else 1.0
         token = items[-1]
-        value = math.inf if token.type == "INF" else float(token)
+        value = math.inf if token.type == "INF" else self._number(token)
         return sign * value, token
 
     def interval(self, items):
@@ -183,12 +211,42 @@ def parse(text: str, *, dt: float | None = None) -> Formula:
         tree = _parser().parse(text)
     except UnexpectedInput as exc:
         raise _syntax_error(text, exc) from None
+    _check_nesting(text, tree)
     try:
         return _Build(text, dt).transform(tree)
     except VisitError as exc:
         if isinstance(exc.orig_exc, StepError):
             raise exc.orig_exc from None
         raise
+
+
+def _check_nesting(text: str, tree: Tree) -> None:
+    """Raise StlSyntaxError at the first operator nested deeper than MAX_NESTING (iterative)."""
+    stack: list[tuple[Tree, int]] = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if node.data in _OPERATORS:
+            depth += 1
+            if depth > MAX_NESTING:
+                token = _first_token(node)
+                raise StlSyntaxError(
+                    f"the formula nests operators more than {MAX_NESTING} deep",
+                    text=text, line=(token.line if token else None) or 1,
+                    column=(token.column if token else None) or 1,
+                    hint="split the formula, or merge chains such as '!!x > 0' and nested "
+                    "'&' into one level",
+                )
+        stack.extend((c, depth) for c in node.children if isinstance(c, Tree))
+
+
+def _first_token(tree: Tree) -> Token | None:
+    stack: list[Tree | Token] = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Token):
+            return node
+        stack.extend(reversed(node.children))
+    return None
 
 
 def _syntax_error(text: str, exc: UnexpectedInput) -> StlSyntaxError:

@@ -31,6 +31,7 @@ from stepstl.errors import TraceError
 from stepstl.stl.ast import (
     Always, And, Eventually, Formula, Implies, Not, Or, Predicate, TrueF, Until, horizon,
 )
+from stepstl.stl.plan import _PLANS, plan_for
 from stepstl.stl.trace import as_signals
 
 INF = math.inf
@@ -230,11 +231,25 @@ def evaluate_nodes(phi: Formula, atom: Atom, neg: Neg = _negate) -> dict[Formula
 def predicate_values(pred: Predicate, signals: dict[str, np.ndarray]) -> np.ndarray:
     """``sign * (sum_i w_i x_i - c)``: the robustness signal of a predicate."""
     (name, coef), *rest = pred.terms
-    acc = signals[name] * (coef * pred.sign)
-    for name, coef in rest:
-        acc = acc + signals[name] * (coef * pred.sign)
-    if pred.threshold:
-        acc = acc - pred.threshold * pred.sign
+    if not rest:
+        acc = signals[name] * (coef * pred.sign)
+        if pred.threshold:
+            acc = acc - pred.threshold * pred.sign
+        return acc
+    # terms that overflow to +inf and -inf give NaN from finite samples: refuse it
+    with np.errstate(over="ignore", invalid="ignore"):
+        acc = signals[name] * (coef * pred.sign)
+        for name, coef in rest:
+            acc = acc + signals[name] * (coef * pred.sign)
+        if pred.threshold:
+            acc = acc - pred.threshold * pred.sign
+    total = np.add.reduce(acc, axis=None)
+    if total != total and np.isnan(acc).any():
+        index = tuple(int(i) for i in np.argwhere(np.isnan(acc))[0])
+        raise TraceError(
+            f"predicate {pred} is NaN at index {index if acc.ndim > 1 else index[0]} although "
+            "every sample is finite: its terms overflow float64 (inf - inf); rescale the signals"
+        )
     return acc
 
 
@@ -297,10 +312,20 @@ def _check_t(t: object, n: int) -> int:
 def robustness(phi: Formula, trace: Any, t: int = 0) -> float | np.ndarray:
     """Robustness of ``phi`` at step ``t``, reading only samples ``t .. t + horizon(phi)``.
 
+    Plain inputs (a dict of 1-D float64 arrays, an int ``t``) go through the formula's cached
+    evaluation plan (:mod:`stepstl.stl.plan`), which computes each subformula only at the steps
+    ``t`` depends on; anything else through the general path, which validates and converts.
+
     Returns:
         a float for a single trace, an array of shape ``(...)`` for a batch.
     """
-    phi = _check_formula(phi)
+    entry = _PLANS.get(id(phi))
+    if entry is not None and entry[0] is phi:
+        value = entry[2](trace, t)
+    else:
+        value = plan_for(_check_formula(phi)).at(trace, t)
+    if value is not None:
+        return value
     window, sub = _window(phi, trace, t)
     value = evaluate(phi, _atoms(window, sub))[..., 0]
     return float(value) if value.ndim == 0 else value

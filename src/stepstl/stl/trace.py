@@ -18,6 +18,50 @@ import numpy as np
 from stepstl.errors import TraceError, UnknownSignalError, one_of
 
 
+# dtype kinds read as real numbers: bool, signed and unsigned integers, floats. Complex,
+# datetime64 and timedelta64 would be converted silently (imaginary part dropped, dates as
+# days since 1970), so they are refused; objects are converted element by element.
+_REAL_KINDS = frozenset("biuf")
+
+
+def as_float_array(raw: Any, name: str) -> np.ndarray:
+    """``raw`` as a float64 array, refusing values that are not real numbers.
+
+    Raises:
+        TraceError: complex, datetime64, timedelta64, strings, non-numeric objects, or Python
+            integers beyond the float64 range.
+    """
+    kind = getattr(getattr(raw, "dtype", None), "kind", None)
+    if kind is None and not isinstance(raw, np.ndarray):
+        try:
+            probe = np.asarray(raw)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise TraceError(
+                f"signal {name!r} must hold numbers, got {type(raw).__name__}: {exc}"
+            ) from None
+        kind = probe.dtype.kind
+        if kind in _REAL_KINDS:
+            raw = probe
+    if kind is not None and kind not in _REAL_KINDS and kind != "O":
+        what = {"c": "complex", "M": "datetime64", "m": "timedelta64", "U": "text",
+                "S": "bytes"}.get(kind, f"dtype kind {kind!r}")
+        raise TraceError(
+            f"signal {name!r} must hold numbers (real ones), got {what} samples; convert them "
+            "explicitly (e.g. take .real, or seconds since a reference time) before monitoring"
+        )
+    try:
+        return np.asarray(raw, dtype=np.float64)
+    except OverflowError:
+        raise TraceError(
+            f"signal {name!r} has an integer sample beyond the float64 range (about 1.8e308); "
+            "rescale the signal"
+        ) from None
+    except (TypeError, ValueError) as exc:
+        raise TraceError(
+            f"signal {name!r} must hold numbers, got {type(raw).__name__}: {exc}"
+        ) from None
+
+
 def available_names(trace: Any) -> list[str]:
     """The signal names a trace offers, in its own order."""
     if isinstance(trace, np.ndarray) and trace.dtype.names:
@@ -74,12 +118,7 @@ def as_signals(
         raw = trace[name]
         if hasattr(raw, "to_numpy"):
             raw = raw.to_numpy()
-        try:
-            arr = np.asarray(raw, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise TraceError(
-                f"signal {name!r} must hold numbers, got {type(raw).__name__}: {exc}"
-            ) from None
+        arr = as_float_array(raw, name)
         if arr.ndim == 0:
             raise TraceError(
                 f"signal {name!r} is a single number; give a sequence of samples, e.g. [{arr}]"
