@@ -73,3 +73,41 @@ def holds(phi: Formula, trace: dict[str, list[float]], t: int, n: int | None = N
         holds(phi.right, trace, s, n) and all(holds(phi.left, trace, tau, n) for tau in range(t, s + 1))
         for s in window
     )
+
+
+def verdict_bounds(phi: Formula, samples: list[dict[str, float]], horizon: int) -> tuple[float, float]:
+    """The robust satisfaction interval at step 0 by substitution, recomputed from scratch:
+    every atom at a step not seen yet is -inf for the lower bound and +inf for the upper one
+    (negation swaps them), evaluated literally over the horizon + 1 steps."""
+    known = len(samples)
+
+    def bound(node: Formula, t: int, upper: bool) -> float:
+        if isinstance(node, (TrueF, Predicate)) and t >= known:
+            return math.inf if upper else -math.inf
+        if isinstance(node, TrueF):
+            return math.inf
+        if isinstance(node, Predicate):
+            value = sum(coef * samples[t][name] for name, coef in node.terms)
+            return value - node.threshold if node.op in (">=", ">") else node.threshold - value
+        if isinstance(node, Not):
+            return -bound(node.arg, t, not upper)
+        if isinstance(node, And):
+            return min(bound(a, t, upper) for a in node.args)
+        if isinstance(node, Or):
+            return max(bound(a, t, upper) for a in node.args)
+        if isinstance(node, Implies):
+            return max(-bound(node.left, t, not upper), bound(node.right, t, upper))
+        window = range(t + node.lo, min(t + int(node.hi), horizon) + 1)
+        if isinstance(node, Eventually):
+            return max((bound(node.arg, k, upper) for k in window), default=-math.inf)
+        if isinstance(node, Always):
+            return min((bound(node.arg, k, upper) for k in window), default=math.inf)
+        if isinstance(node, Until):
+            best = -math.inf
+            for k in window:
+                left = min(bound(node.left, i, upper) for i in range(t, k + 1))
+                best = max(best, min(bound(node.right, k, upper), left))
+            return best
+        raise TypeError(phi)
+
+    return bound(phi, 0, False), bound(phi, 0, True)

@@ -8,6 +8,7 @@ from stepstl.errors import MonitorError, TraceError, UnknownSignalError
 from stepstl.stl import horizon, parse
 from stepstl.stl.monitor import Monitor, SignalMonitor, Status
 from stepstl.stl.robustness import robustness_signal
+from tests.stl import naive
 from tests.stl.strategies import formulas, traces
 
 
@@ -51,6 +52,18 @@ def test_verdict_bounds_contain_offline_and_collapse(phi, trace):
             assert not v.final
 
 
+@given(formulas(bounded=True), traces(max_len=30))
+def test_verdict_bounds_equal_the_substitution_reference_on_every_prefix(phi, trace):
+    # the incremental interval is exactly the from-scratch one (atoms not seen yet at -inf
+    # for the lower bound, +inf for the upper one), after every sample
+    monitor = Monitor(phi)
+    rows = samples(trace)
+    hrz = int(horizon(phi))
+    for k, sample in enumerate(rows[: hrz + 1]):
+        v = monitor.update(sample)
+        assert (v.rho_lo, v.rho_hi) == naive.verdict_bounds(phi, rows[: k + 1], hrz)
+
+
 def test_verdict_statuses_and_early_decision():
     phi = parse("G[0,10](x >= 0) & F[0,10](x > 2)")
     m = Monitor(phi)
@@ -86,14 +99,15 @@ def test_samples_after_the_horizon_change_nothing():
 def test_memory_is_bounded_by_the_horizon():
     phi = parse("G[0,20]((x > 0) -> F[0,5](y > 0)) & ((x > 0) U[0,7] (y > 1))")
     m, s = Monitor(phi), SignalMonitor(phi)
-    assert all(len(a) == horizon(phi) + 1 for a in m._data.values())
     rng = np.random.default_rng(0)
     for _ in range(500):
         sample = {"x": float(rng.standard_normal()), "y": float(rng.standard_normal())}
         m.update(sample)
         s.update(sample)
     assert len(s._recent) == s.delay
-    assert all(len(a) == horizon(phi) + 1 for a in m._data.values())
+    for node in m._anchor.nodes:  # each subformula keeps at most the steps it is needed at
+        assert len(node.fin) <= node.f - node.s + 1 <= horizon(phi) + 1
+        assert len(node.idx) <= horizon(phi) + 1 and not node.cache
 
 
 def test_true_only_formula():

@@ -27,11 +27,12 @@ trace only drops unknown operands, which the substitution already bounds.
 from __future__ import annotations
 
 import math
+import numbers
+from bisect import bisect_left
 from collections import deque
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from enum import Enum
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from stepstl.errors import MonitorError, TraceError, UnknownSignalError, one_of
 from stepstl.stl.ast import (
     Always, And, Eventually, Formula, Implies, Not, Or, Predicate, TrueF, Until, horizon,
 )
-from stepstl.stl.robustness import evaluate, predicate_values, robustness_signal
+from stepstl.stl.robustness import robustness_signal
 
 INF = math.inf
 
@@ -52,9 +53,10 @@ class Status(str, Enum):
     PENDING = "pending"
 
 
-@dataclass(frozen=True, slots=True)
-class Verdict:
-    """Robust satisfaction interval after ``step + 1`` samples.
+class Verdict(NamedTuple):
+    """Robust satisfaction interval after ``step + 1`` samples (an immutable record; a named
+    tuple rather than a frozen dataclass because one is built per sample, and a frozen
+    dataclass costs several microseconds to construct).
 
     Attributes:
         rho_lo, rho_hi: bounds on the robustness at the anchor time.
@@ -70,45 +72,415 @@ class Verdict:
     final: bool
 
 
-def _bounded_horizon(phi: Formula, who: str) -> int:
+#: Longest horizon (in steps) a monitor accepts unless told otherwise: both monitors keep
+#: O(horizon) values per subformula in memory (Python floats, about 32 bytes each).
+MAX_HORIZON = 1_000_000
+
+
+def _bounded_horizon(phi: Formula, who: str, max_horizon: int) -> int:
     if not isinstance(phi, Formula):
         raise TypeError(f"{who} expects an STL formula, got {type(phi).__name__}")
+    if isinstance(max_horizon, bool) or not isinstance(max_horizon, int) or max_horizon < 0:
+        raise MonitorError(f"max_horizon must be a non-negative int of steps, got {max_horizon!r}")
     hrz = horizon(phi)
     if math.isinf(hrz):
         raise MonitorError(
             f"{who} needs a bounded formula, but {phi} has an unbounded interval (inf); give "
             "every F, G and U a finite end, e.g. G[0,100] instead of G"
         )
+    if hrz > max_horizon:
+        raise MonitorError(
+            f"{who} would keep {hrz:g} steps per subformula in memory: the formula's horizon "
+            f"is {hrz:g} steps, above max_horizon = {max_horizon:,}; sample less often (a "
+            "larger dt), shorten the intervals, or pass a larger max_horizon if the memory "
+            "(about 32 bytes x steps x subformulas) is there"
+        )
     return int(hrz)
 
 
-def _read(sample: Mapping[str, Any], names: tuple[str, ...]) -> list[float]:
-    """Validate one sample: every needed name present, each value a finite number."""
-    if not isinstance(sample, Mapping):
+def _number(value: Any, name: str) -> float:
+    """A sample value as a finite float; real numbers only (no str, complex, datetime)."""
+    if type(value) is not float:
+        if not isinstance(value, (numbers.Real, np.bool_)):
+            raise TraceError(
+                f"signal {name!r} must be a number, got {type(value).__name__} {value!r}"
+                + ("; take .real explicitly" if isinstance(value, (complex, np.complexfloating))
+                   else "")
+            )
+        try:
+            value = float(value)
+        except OverflowError:
+            raise TraceError(
+                f"signal {name!r} has a sample beyond the float64 range ({value:.3g}); "
+                "rescale the signal"
+            ) from None
+    if value - value != 0.0:  # NaN or inf
+        raise TraceError(
+            f"signal {name!r} has a non-finite sample ({value}); drop or interpolate "
+            "missing samples before monitoring"
+        )
+    return value
+
+
+def _read(sample: Mapping[str, Any], names: tuple[str, ...]) -> dict[str, float]:
+    """Validate one sample: every needed name present, each value a finite real number."""
+    if type(sample) is not dict and not isinstance(sample, Mapping):
         raise TraceError(
             f"a sample must be a mapping from signal name to number, got {type(sample).__name__}"
+            + (" (for arrays, zip them with the names: dict(zip(names, row)))"
+               if isinstance(sample, np.ndarray) else "")
         )
-    out = []
+    row = {}
     for name in names:
         try:
-            value = float(sample[name])
+            value = sample[name]
         except KeyError:
             raise UnknownSignalError(
                 f"the sample lacks signal {name!r}; the formula reads {one_of(names)}, the "
                 f"sample has {one_of(map(str, sample.keys()))}"
             ) from None
-        except (TypeError, ValueError):
-            raise TraceError(
-                f"signal {name!r} must be a number, got {type(sample[name]).__name__} "
-                f"{sample[name]!r}"
-            ) from None
-        if not math.isfinite(value):
-            raise TraceError(
-                f"signal {name!r} has a non-finite sample ({value}); drop or interpolate "
-                "missing samples before monitoring"
-            )
-        out.append(value)
-    return out
+        row[name] = _number(value, name)
+    return row
+
+
+# --------------------------------------------------------------------------------------------
+# Incremental robust satisfaction interval at the anchor step 0
+
+_LIT, _MIN, _MAX, _WMIN, _WMAX, _UNTIL, _NEG = range(7)
+
+
+class _Node:
+    """One occurrence of a subformula (negation normal form) in the anchored evaluation.
+
+    Its values are needed at the steps s .. f (static). At sample j it is final at the steps
+    <= j - hrz and blank (reads no known sample: the all-unknown value) at steps > j - e.
+    """
+
+    __slots__ = ("kind", "kids", "a", "b", "s", "f", "hrz", "e", "blank", "nf", "fin", "value",
+                 "terms", "bias", "source", "idx", "val", "head", "cache", "key")
+
+    def __init__(self, kind: int, kids: tuple = (), a: int = 0, b: int = 0) -> None:
+        self.kind, self.kids, self.a, self.b = kind, kids, a, b
+        self.fin: list[float] = []  # final values at steps s, s+1, ...
+        self.idx: list[int] = []  # windows: monotone list of the operand's final values
+        self.val: list[float] = []
+        self.head = 0
+        self.cache: dict[int, list] = {}  # until: per step, progress over final operands
+
+
+def _anchored(node: Any, s: int, f: int, out: list[_Node]) -> _Node:
+    """Build the node tree for the NNF ``node`` needed at steps s..f (post-order in ``out``)."""
+    from stepstl.stl.plan import _Bool, _Const, _Neg, _Pred, _Until, _Win
+
+    if isinstance(node, _Pred):
+        n = _Node(_LIT)
+        n.terms, n.bias, n.source = node.terms, node.b, node.source
+        n.hrz, n.e, n.blank = 0, 0, (-INF, INF)
+    elif isinstance(node, _Const):  # true / false: unknown too until its step is seen (the
+        n = _Node(_LIT)  # trace may end before it, and an empty window is an identity)
+        n.terms, n.value, n.source = (), node.value, node
+        n.hrz, n.e, n.blank = 0, 0, (-INF, INF)
+    elif isinstance(node, _Neg):
+        kid = _anchored(node.arg, s, f, out)
+        n = _Node(_NEG, (kid,))
+        n.hrz, n.e, n.blank = kid.hrz, kid.e, (-kid.blank[1], -kid.blank[0])
+    elif isinstance(node, _Bool):
+        kids = tuple(_anchored(a, s, f, out) for a in node.args)
+        n = _Node(_MIN if node.is_min else _MAX, kids)
+        red = min if node.is_min else max
+        n.hrz, n.e = max(k.hrz for k in kids), min(k.e for k in kids)
+        n.blank = (red(k.blank[0] for k in kids), red(k.blank[1] for k in kids))
+    elif isinstance(node, _Win):
+        kid = _anchored(node.arg, s + node.lo, f + node.hi, out)
+        n = _Node(_WMAX if node.is_max else _WMIN, (kid,), node.lo, node.hi)
+        n.hrz, n.e, n.blank = node.hi + kid.hrz, node.lo + kid.e, kid.blank
+    else:  # _Until
+        left = _anchored(node.left, s, f + node.hi, out)
+        right = _anchored(node.right, s + node.lo, f + node.hi, out)
+        n = _Node(_UNTIL, (left, right), node.lo, node.hi)
+        n.hrz = node.hi + max(left.hrz, right.hrz)
+        n.e = min(left.e, node.lo + right.e)
+        n.blank = (min(left.blank[0], right.blank[0]), min(left.blank[1], right.blank[1]))
+    n.nf = _nonfinal(n)
+    n.s, n.f = s, f
+    n.key = len(out)
+    out.append(n)
+    return n
+
+
+def _nonfinal(n: _Node) -> tuple[float | None, float | None]:
+    """Per bound, the value the node has at every step where it is not final, when that is
+    one constant (else None). A literal is then unknown (-inf / +inf); a window whose operand is
+    then absorbing for it (+inf under F, -inf under G) is too, as is an and / or with such an
+    operand of the same horizon (it is then not final either)."""
+    kind = n.kind
+    if kind == _LIT:
+        return n.blank
+    if kind == _NEG:
+        lo, hi = n.kids[0].nf
+        return (None if hi is None else -hi, None if lo is None else -lo)
+    out: list[float | None] = [None, None]
+    for b in (0, 1):
+        if kind == _WMAX or kind == _WMIN:
+            absorbing = INF if kind == _WMAX else -INF
+            if n.kids[0].nf[b] == absorbing:
+                out[b] = absorbing
+        elif kind == _MIN or kind == _MAX:
+            absorbing = INF if kind == _MAX else -INF
+            same = [k.nf[b] for k in n.kids if k.hrz == n.hrz]
+            if absorbing in same:
+                out[b] = absorbing
+            elif len(same) == len(n.kids) and None not in same:
+                out[b] = (max if kind == _MAX else min)(same)
+    return out[0], out[1]
+
+
+def _suffix(n: _Node, start: int, is_max: bool) -> float:
+    """Extremum of the operand's final values from step ``start`` on (window nodes)."""
+    idx = n.idx
+    p = bisect_left(idx, start, n.head)
+    if p == len(idx):
+        return -INF if is_max else INF
+    return n.val[p]
+
+
+def _push(n: _Node, step: int, v: float, is_max: bool) -> None:
+    """Add the operand's final value at ``step`` to the monotone list of window node ``n``."""
+    idx, val = n.idx, n.val
+    if is_max:
+        while len(val) > n.head and val[-1] <= v:
+            val.pop()
+            idx.pop()
+    else:
+        while len(val) > n.head and val[-1] >= v:
+            val.pop()
+            idx.pop()
+    idx.append(step)
+    val.append(v)
+    first = step - (n.b - n.a)  # older entries serve no window any more
+    head = n.head
+    while idx[head] < first:
+        head += 1
+    if head > 64 and 2 * head > len(idx):
+        del idx[:head], val[:head]
+        head = 0
+    n.head = head
+
+
+class _Anchor:
+    """Robust satisfaction interval of the root at step 0, updated per sample.
+
+    Cost per sample: each node takes its one new final value (windows: an amortized O(1)
+    monotone list; until: O(b) per final value); the bounds then come from a walk that stops
+    at final values, at blank subtrees (their all-unknown value) and at absorbing values
+    (-inf under a min, +inf under a max), memoized within the sample.
+    """
+
+    def __init__(self, phi: Formula) -> None:
+        from stepstl.stl.plan import _nnf
+
+        self.nodes: list[_Node] = []
+        self.root = _anchored(_nnf(phi), 0, 0, self.nodes)
+        self.j = -1
+        self.collapsed: tuple[float, float] | None = None
+        self.memo: dict[int, float] = {}
+        self.stride = 2 * (self.root.hrz + 2)
+
+    def add(self, sample: dict[str, float]) -> tuple[float, float]:
+        j = self.j = self.j + 1
+        if self.collapsed is not None:  # bounds only tighten: once equal, they stay
+            return self.collapsed
+        for n in self.nodes:
+            kind = n.kind
+            t = j - n.hrz
+            if kind == _LIT:
+                if n.s <= t <= n.f:
+                    if not n.terms:
+                        n.fin.append(n.value)
+                        continue
+                    (name, k), *rest = n.terms
+                    v = sample[name] * k
+                    for name, k in rest:
+                        v = v + sample[name] * k
+                    if n.bias != 0.0:
+                        v = v - n.bias
+                    if v != v:
+                        raise TraceError(
+                            f"predicate {n.source} is NaN at step {j} although every sample is "
+                            "finite: its terms overflow float64 (inf - inf); rescale the signals"
+                        )
+                    n.fin.append(v)
+                continue
+            if kind == _WMAX or kind == _WMIN:
+                kid = n.kids[0]
+                tk = j - kid.hrz
+                if kid.s <= tk <= kid.f:
+                    _push(n, tk, _final(kid, tk), kind == _WMAX)
+                if n.s <= t <= n.f:
+                    n.fin.append(_suffix(n, t + n.a, kind == _WMAX))
+                continue
+            if n.s <= t <= n.f:
+                if kind == _MIN:
+                    n.fin.append(min([_final(k, t) for k in n.kids]))
+                elif kind == _MAX:
+                    n.fin.append(max([_final(k, t) for k in n.kids]))
+                elif kind == _NEG:
+                    n.fin.append(-_final(n.kids[0], t))
+                else:
+                    n.fin.append(self._until(n, t, 0))
+                    n.cache.pop(t, None)
+        root = self.root
+        if j >= root.hrz:
+            v = _final(root, 0)
+            return v, v
+        self.memo.clear()
+        lo, hi = self._p(root, 0, 0), self._p(root, 0, 1)
+        if lo == hi:
+            self.collapsed = (lo, hi)
+        return lo, hi
+
+    def _p(self, n: _Node, t: int, hi: int, floor: float = -INF, ceil: float = INF) -> float:
+        """Bound (hi = 0: lower, 1: upper) of node n at step t given the samples so far.
+
+        Alpha-beta cuts: the caller only needs the value when it lies strictly between
+        ``floor`` and ``ceil``; otherwise any value on the same side is returned. Values
+        strictly inside are exact, and only those are memoized.
+        """
+        j = self.j
+        if t + n.hrz <= j:
+            return n.fin[t - n.s]
+        if t + n.e > j:
+            return n.blank[hi]
+        nf = n.nf[hi]
+        if nf is not None:
+            return nf
+        key = (n.key * self.stride + t) * 2 + hi
+        memo = self.memo
+        hit = memo.get(key)
+        if hit is not None:
+            return hit
+        kind = n.kind
+        if kind == _MIN:
+            out = INF
+            for k in n.kids:
+                if t + k.hrz <= j:  # the trivial cases inline: final, blank, constant
+                    v = k.fin[t - k.s]
+                elif t + k.e > j:
+                    v = k.blank[hi]
+                else:
+                    v = k.nf[hi]
+                    if v is None:
+                        v = self._p(k, t, hi, floor, ceil if ceil < out else out)
+                if v < out:
+                    out = v
+                    if out <= floor:
+                        break
+        elif kind == _MAX:
+            out = -INF
+            for k in n.kids:
+                if t + k.hrz <= j:
+                    v = k.fin[t - k.s]
+                elif t + k.e > j:
+                    v = k.blank[hi]
+                else:
+                    v = k.nf[hi]
+                    if v is None:
+                        v = self._p(k, t, hi, floor if floor > out else out, ceil)
+                if v > out:
+                    out = v
+                    if out >= ceil:
+                        break
+        elif kind == _NEG:
+            out = -self._p(n.kids[0], t, 1 - hi, -ceil, -floor)
+        elif kind == _WMAX or kind == _WMIN:
+            is_max = kind == _WMAX
+            kid = n.kids[0]
+            last_final = j - kid.hrz
+            first_blank = j - kid.e + 1
+            end = t + n.b
+            out = -INF if is_max else INF
+            if end >= first_blank:
+                out = kid.blank[hi]
+            start = t + n.a
+            if start <= last_final:
+                v = _suffix(n, start, is_max)
+                out = max(out, v) if is_max else min(out, v)
+            band = range(max(start, last_final + 1), min(end, first_blank - 1) + 1)
+            nf = kid.nf[hi]
+            if nf is not None:  # the operand is the same constant all over its partial band
+                if band:
+                    out = max(out, nf) if is_max else min(out, nf)
+                band = ()
+            # the band is partial for the operand: only its memo is worth checking inline
+            kkey = (kid.key * self.stride) * 2 + hi
+            if is_max:
+                if out < ceil:
+                    for tk in band:
+                        v = memo.get(kkey + 2 * tk)
+                        if v is None:
+                            v = self._p(kid, tk, hi, floor if floor > out else out, ceil)
+                        if v > out:
+                            out = v
+                            if out >= ceil:
+                                break
+            elif out > floor:
+                for tk in band:
+                    v = memo.get(kkey + 2 * tk)
+                    if v is None:
+                        v = self._p(kid, tk, hi, floor, ceil if ceil < out else out)
+                    if v < out:
+                        out = v
+                        if out <= floor:
+                            break
+        else:
+            out = self._until(n, t, hi, partial=True)
+        if floor < out < ceil:
+            memo[key] = out
+        return out
+
+    def _until(self, n: _Node, t: int, hi: int, partial: bool = False) -> float:
+        """max over t' in [t+a, t+b] of min(right(t'), min left[t..t']); the prefix over final
+        operand values is kept per t and resumed, the rest is evaluated as bounds."""
+        left, right = n.kids
+        j = self.j
+        state = n.cache.get(t)
+        if state is None:
+            state = n.cache[t] = [t, INF, -INF]  # next t', running min of left, best
+        nxt, run, best = state
+        end = t + n.b
+        ready = min(j - left.hrz, j - right.hrz, end)
+        a = t + n.a
+        while nxt <= ready:  # both operands final at nxt
+            v = left.fin[nxt - left.s]
+            if v < run:
+                run = v
+            if nxt >= a:
+                w = right.fin[nxt - right.s]
+                w = w if w < run else run
+                if w > best:
+                    best = w
+            nxt += 1
+        state[0], state[1], state[2] = nxt, run, best
+        if not partial:
+            return best
+        for tk in range(nxt, end + 1):
+            v = self._p(left, tk, hi)
+            if v < run:
+                run = v
+            if tk >= a:
+                w = self._p(right, tk, hi)
+                w = w if w < run else run
+                if w > best:
+                    best = w
+            if run <= best or run == -INF:
+                break  # later terms are <= run <= best
+            if tk + left.e > j and tk + right.e > j and tk >= a:
+                break  # both operands blank from here on: every later term is the same
+        return best
+
+
+def _final(n: _Node, t: int) -> float:
+    return n.fin[t - n.s]
 
 
 # --------------------------------------------------------------------------------------------
@@ -128,15 +500,17 @@ class Monitor:
         <Status.PENDING: 'pending'>
     """
 
-    def __init__(self, phi: Formula, *, threshold: float = 0.0) -> None:
+    def __init__(
+        self, phi: Formula, *, threshold: float = 0.0, max_horizon: int = MAX_HORIZON
+    ) -> None:
         self.phi = phi
-        self.horizon = _bounded_horizon(phi, "Monitor")
+        self.horizon = _bounded_horizon(phi, "Monitor", max_horizon)
         if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or threshold != threshold:
             raise MonitorError(f"threshold must be a number, got {threshold!r}")
         self.threshold = float(threshold)
         self.names = tuple(sorted(phi.signals()))
         self._length = self.horizon + 1
-        self._data = {n: np.zeros(self._length) for n in self.names}
+        self._anchor = _Anchor(phi)
         self._seen = 0
         self._verdict: Verdict | None = None
 
@@ -155,18 +529,16 @@ class Monitor:
         Samples after the horizon is covered are validated and counted but cannot change the
         verdict, so nothing more is stored.
         """
-        values = _read(sample, self.names)
+        row = _read(sample, self.names)
         k = self._seen
-        self._seen += 1
-        if self._verdict is not None and self._verdict.final:
-            v = self._verdict
-            self._verdict = Verdict(v.rho_lo, v.rho_hi, v.status, k, True)
-            return self._verdict
-        for name, value in zip(self.names, values):
-            self._data[name][k] = value
-        lo, hi = self._bounds(k + 1)
-        self._verdict = Verdict(lo, hi, self._status(lo, hi), k, k + 1 >= self._length)
-        return self._verdict
+        self._seen = k + 1
+        v = self._verdict
+        if v is not None and v.final:
+            self._verdict = v = Verdict(v.rho_lo, v.rho_hi, v.status, k, True)
+            return v
+        lo, hi = self._anchor.add(row)
+        self._verdict = v = Verdict(lo, hi, self._status(lo, hi), k, k + 1 >= self._length)
+        return v
 
     def _status(self, lo: float, hi: float) -> Status:
         if hi < self.threshold:
@@ -174,23 +546,6 @@ class Monitor:
         if lo > max(self.threshold, 0.0):
             return Status.SATISFIED
         return Status.PENDING
-
-    def _bounds(self, known: int) -> tuple[float, float]:
-        length = self._length
-        data = self._data
-
-        def atom(node: Formula) -> np.ndarray:
-            out = np.empty((2, length))
-            if isinstance(node, TrueF):
-                out[:, :known] = INF
-            else:
-                out[:, :known] = predicate_values(node, data)[:known]  # type: ignore[arg-type]
-            out[0, known:] = -INF
-            out[1, known:] = INF
-            return out
-
-        rho = evaluate(self.phi, atom, lambda x: -x[::-1])
-        return float(rho[0, 0]), float(rho[1, 0])
 
 
 # --------------------------------------------------------------------------------------------
@@ -424,9 +779,9 @@ class SignalMonitor:
         phi: bounded formula (intervals in steps).
     """
 
-    def __init__(self, phi: Formula) -> None:
+    def __init__(self, phi: Formula, *, max_horizon: int = MAX_HORIZON) -> None:
         self.phi = phi
-        self.delay = _bounded_horizon(phi, "SignalMonitor")
+        self.delay = _bounded_horizon(phi, "SignalMonitor", max_horizon)
         self.names = tuple(sorted(phi.signals()))
         comp = _Compiler()
         self._root, _ = comp.add(phi)
@@ -448,14 +803,7 @@ class SignalMonitor:
         """Take sample k; return rho(phi, k - delay), or None while k < delay."""
         if self._finished:
             raise MonitorError("this SignalMonitor has finished; start a new one for a new trace")
-        try:
-            row = {name: float(sample[name]) for name in self.names}
-        except (KeyError, TypeError, ValueError):
-            _read(sample, self.names)  # raises the precise error
-            raise
-        for value in row.values():
-            if value - value != 0.0:  # NaN or inf
-                _read(sample, self.names)
+        row = _read(sample, self.names)
         vals = self._vals
         for slot, terms, offset in self._preds:
             acc = 0.0
