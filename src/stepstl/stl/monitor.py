@@ -111,8 +111,8 @@ def _number(value: Any, name: str) -> float:
             value = float(value)
         except OverflowError:
             raise TraceError(
-                f"signal {name!r} has a sample beyond the float64 range ({value:.3g}); "
-                "rescale the signal"
+                f"signal {name!r} has a sample beyond the float64 range (an integer of "
+                f"{len(str(abs(int(value))))} digits); rescale the signal"
             ) from None
     if value - value != 0.0:  # NaN or inf
         raise TraceError(
@@ -791,6 +791,7 @@ class SignalMonitor:
             (slot, [(n, c * p.sign) for n, c in p.terms], p.threshold * p.sign)
             for slot, p in comp.pred_slots
         ]
+        self._sources = {slot: p for slot, p in comp.pred_slots}
         self._recent: deque = deque(maxlen=max(self.delay, 1))
         self._seen = 0
         self._finished = False
@@ -809,7 +810,13 @@ class SignalMonitor:
             acc = 0.0
             for name, coef in terms:  # same operation order as the offline evaluator
                 acc += row[name] * coef
-            vals[slot] = acc - offset
+            acc -= offset
+            if acc != acc:
+                raise TraceError(
+                    f"predicate {self._sources[slot]} is NaN at step {self._seen} although every "
+                    "sample is finite: its terms overflow float64 (inf - inf); rescale the signals"
+                )
+            vals[slot] = acc
         for step in self._steps:
             step()
         self._recent.append(row)

@@ -38,6 +38,31 @@ Tensor = torch.Tensor
 
 METHODS = ("softmax", "logsumexp")
 
+#: Accepted sharpness range. Below MIN_BETA the smooth max of any window is its mean to float
+#: precision; above MAX_BETA it is the exact max to float precision (and beta * x overflows
+#: sooner).
+MIN_BETA = 1e-6
+MAX_BETA = 1e12
+
+#: Thread policy: smooth robustness sets torch's intra-op thread count to this many threads
+#: (process-wide, so that the backward pass, which runs after the call, uses it too). One
+#: thread measured best for the batches MPC evaluates (B up to ~1e3 rollouts, T ~ 1e2 steps)
+#: on the project's 2-core machines, loaded or not: the per-op work is too small to amortize
+#: torch's thread hand-offs, and under load a second thread waits for a busy core (see
+#: bench/README.md, STL section). Pass ``threads=None`` to leave torch's setting alone, or a
+#: larger number for large batches on an idle many-core machine.
+THREADS_DEFAULT: int | None = 1
+
+
+def apply_thread_policy(threads: int | None) -> None:
+    """Set torch's intra-op thread count to ``threads`` (no-op for None or when already set)."""
+    if threads is None:
+        return
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise FormulaError(f"threads must be a positive int or None, got {threads!r}")
+    if torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)
+
 
 @dataclass(frozen=True)
 class _Seg:
@@ -94,14 +119,25 @@ def _shift(seg: _Seg, k: int) -> _Seg:
                 sh(seg.pinf, False))
 
 
-# Internal stand-in for "no value" in the fast path: finite so that differences of maxima
-# stay finite (exp of a non-positive number), never returned to the caller.
-_EMPTY = -1e30
+def _empty(dtype: torch.dtype) -> float:
+    """Internal stand-in for "no value" in the fast path: finite so that differences of maxima
+    stay finite (exp of a non-positive number), never returned to the caller. It must lie
+    below every beta * x, which :func:`_fits` guarantees: half the dtype's largest magnitude,
+    while beta * |x| stays under its square root."""
+    return -torch.finfo(dtype).max / 2
 
 
 def _all_finite(x: Tensor) -> bool:
     # x * 0 is NaN exactly where x is +-inf or NaN; one fused reduction, no mask tensor
     return bool(torch.sum(x * 0) == 0)
+
+
+def _fits(x: Tensor, beta: float) -> bool:
+    """x is finite and beta * |x| is far enough from overflow for the fast path's sentinel."""
+    if not x.numel():
+        return True
+    top = float(torch.amax(torch.abs(x.detach())))
+    return math.isfinite(top) and beta * top <= math.sqrt(torch.finfo(x.dtype).max) / 4
 
 
 def _window_max(x: Tensor, lo: int, hi: float, beta: float, method: str) -> Tensor:
@@ -110,7 +146,7 @@ def _window_max(x: Tensor, lo: int, hi: float, beta: float, method: str) -> Tens
     if lo >= n:
         return torch.full_like(x, -math.inf)
     length = int(min(hi, n - 1) - lo + 1)
-    if _all_finite(x):
+    if _fits(x, beta):
         out = _window_max_finite(x, length, beta, method)[..., lo:n]
     else:
         out = _window_max_general(x, length, beta, method)[..., lo:n]
@@ -228,7 +264,7 @@ class _WindowMax(torch.autograd.Function):
                 return value.to(x.dtype).reshape(x.shape)
         ctx.band = False
         pad = length - 1
-        u = _padded(x * beta, pad, _EMPTY)
+        u = _padded(x * beta, pad, _empty(x.dtype))
         valid = _padded(torch.ones(n, dtype=x.dtype), pad, 0.0).expand_as(u)
         if method == "softmax":
             sums = torch.stack([valid, _padded(x, pad, 0.0) * valid])
@@ -255,7 +291,7 @@ class _WindowMax(torch.autograd.Function):
             return out.to(grad.dtype).reshape(grad.shape), None, None, None
         x, value, log_z = ctx.saved_tensors
         pad = length - 1
-        c = _padded(log_z.flip(-1), pad, -_EMPTY)
+        c = _padded(log_z.flip(-1), pad, -_empty(log_z.dtype))
         ga = _padded(grad.flip(-1), pad, 0.0)
         u = x * beta
         if ctx.method == "softmax":
@@ -296,7 +332,7 @@ def _window_min(x: Tensor, lo: int, hi: float, beta: float, method: str) -> Tens
 
 
 def _list_max(xs: list[Tensor], beta: float, method: str) -> Tensor:
-    if all(_all_finite(x) for x in xs):
+    if all(_fits(x, beta) for x in xs):
         # same summaries as the windows: m is a detached constant shift, w carries the gradient
         ms = [x.detach() for x in xs]
         m = ms[0]
@@ -333,6 +369,37 @@ def _until(phi: Tensor, psi: Tensor, lo: int, hi: float, beta: float, method: st
     return terms[0] if len(terms) == 1 else _list_max(terms, beta, method)
 
 
+def _as_tensor(value: Any, name: str) -> Tensor:
+    """A signal as a real floating tensor; complex, datetime, text and other objects refused."""
+    if isinstance(value, Tensor):
+        x = value
+    else:
+        kind = getattr(getattr(value, "dtype", None), "kind", None)
+        if kind is not None and kind not in "biuf":
+            x = None
+        else:
+            try:
+                x = torch.as_tensor(value, dtype=torch.float64)
+            except (TypeError, ValueError, OverflowError, RuntimeError) as exc:
+                raise TraceError(
+                    f"signal {name!r} must hold real numbers (a tensor, array or nested list of "
+                    f"floats), got {type(value).__name__}: {exc}"
+                ) from None
+        if x is None:
+            raise TraceError(
+                f"signal {name!r} must hold real numbers, got an array of dtype {value.dtype}; "
+                "convert it explicitly first"
+            )
+    if x.is_complex():
+        raise TraceError(
+            f"signal {name!r} is a complex tensor; smooth robustness needs real signals (take "
+            ".real explicitly)"
+        )
+    if not x.is_floating_point():
+        x = x.to(torch.get_default_dtype())
+    return x
+
+
 def _tensors(phi: Formula, trace: Any) -> tuple[dict[str, Tensor], tuple[int, ...]]:
     if not isinstance(trace, Mapping):
         raise TraceError(
@@ -349,10 +416,7 @@ def _tensors(phi: Formula, trace: Any) -> tuple[dict[str, Tensor], tuple[int, ..
     out: dict[str, Tensor] = {}
     shape: tuple[int, ...] | None = None
     for name in names or list(trace)[:1]:
-        value = trace[name]
-        x = value if isinstance(value, Tensor) else torch.as_tensor(value, dtype=torch.float64)
-        if not x.is_floating_point():
-            x = x.to(torch.get_default_dtype())
+        x = _as_tensor(trace[name], name)
         if x.ndim == 0:
             raise TraceError(f"signal {name!r} is a single number; give a (B, T) or (T,) tensor")
         if shape is None:
@@ -373,7 +437,8 @@ def _tensors(phi: Formula, trace: Any) -> tuple[dict[str, Tensor], tuple[int, ..
 
 
 def smooth_robustness_signal(
-    phi: Formula, trace: Mapping[str, Any], *, beta: float = 10.0, method: str = "softmax"
+    phi: Formula, trace: Mapping[str, Any], *, beta: float = 10.0, method: str = "softmax",
+    threads: int | None = THREADS_DEFAULT,
 ) -> Tensor:
     """Smooth robustness of ``phi`` at every step.
 
@@ -383,16 +448,29 @@ def smooth_robustness_signal(
             these tensors.
         beta: sharpness > 0; larger is closer to the exact robustness.
         method: ``"softmax"`` (softmax-weighted mean, the seed's) or ``"logsumexp"``.
+        threads: torch's intra-op thread count to use (see :func:`apply_thread_policy`);
+            default :data:`THREADS_DEFAULT` = 1, None leaves torch's setting alone.
 
     Returns:
         Tensor of shape ``(B, T)`` (or ``(T,)``).
+
+    Raises:
+        FormulaError: ``beta`` outside [MIN_BETA, MAX_BETA], an unknown ``method``.
+        TraceError: signals that are not real numbers, of different shapes, empty, NaN or inf.
     """
     if not isinstance(phi, Formula):
         raise TypeError(f"expected an STL formula, got {type(phi).__name__}")
     if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not beta > 0 or math.isinf(beta):
         raise FormulaError(f"beta must be a positive finite number, got {beta!r}")
+    if not MIN_BETA <= beta <= MAX_BETA:
+        raise FormulaError(
+            f"beta must be a positive finite number in [{MIN_BETA:g}, {MAX_BETA:g}], got "
+            f"{beta!r}; beyond that the smooth value is the exact one to float precision (use "
+            "stepstl.stl.robustness) or carries no information"
+        )
     if method not in METHODS:
         raise FormulaError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    apply_thread_policy(threads)
     signals, shape = _tensors(phi, trace)
     dtype = next(iter(signals.values())).dtype
     beta = float(beta)
@@ -407,6 +485,13 @@ def smooth_robustness_signal(
                 out = torch.full(shape, math.inf, dtype=dtype)
             case Predicate(terms, _, threshold):
                 out = sum(signals[n] * (c * node.sign) for n, c in terms) - threshold * node.sign
+                if len(terms) > 1 and not _all_finite(out.detach()) and bool(
+                    torch.isnan(out.detach()).any()
+                ):
+                    raise TraceError(
+                        f"predicate {node} is NaN although every sample is finite: its terms "
+                        "overflow (inf - inf); rescale the signals"
+                    )
             case Not(arg):
                 out = -ev(arg)
             case And(args):
@@ -431,10 +516,13 @@ def smooth_robustness_signal(
 
 def smooth_robustness(
     phi: Formula, trace: Mapping[str, Any], *, beta: float = 10.0, t: int = 0,
-    method: str = "softmax",
+    method: str = "softmax", threads: int | None = THREADS_DEFAULT,
 ) -> Tensor:
-    """Smooth robustness at step ``t``: shape ``(B,)`` for ``(B, T)`` signals, ``()`` for ``(T,)``."""
-    sig = smooth_robustness_signal(phi, trace, beta=beta, method=method)
+    """Smooth robustness at step ``t``: shape ``(B,)`` for ``(B, T)`` signals, ``()`` for ``(T,)``.
+
+    Arguments as for :func:`smooth_robustness_signal`.
+    """
+    sig = smooth_robustness_signal(phi, trace, beta=beta, method=method, threads=threads)
     n = sig.shape[-1]
     if isinstance(t, bool) or not isinstance(t, int) or not 0 <= t < n:
         raise TraceError(f"t must be an integer step in 0..{n - 1}, got {t!r}")
