@@ -41,10 +41,9 @@ Neg = Callable[[np.ndarray], np.ndarray]
 # Widths from which sliding windows use the O(N) block algorithm instead of doubling.
 _BLOCK_WIDTH = 1 << 15
 # Samples per chunk of whole-trace evaluation, overlap included, while the horizon allows:
-# 16000 float64 samples stay under glibc's 128 KiB mmap threshold, so temporaries are recycled
-# from the heap instead of being page-faulted in fresh (slow on VMs). Chunks grow to 4x the
-# horizon for long horizons, keeping the recomputed overlap under 25 %.
-_CHUNK = 16000
+# every temporary of a chunk stays cache-sized and is reused by the next chunk (see Arena).
+# Chunks grow to 4x the horizon for long horizons, keeping the recomputed overlap under 25 %.
+_CHUNK = 32768
 
 
 def _negate(x: np.ndarray) -> np.ndarray:
@@ -55,15 +54,54 @@ def _negate(x: np.ndarray) -> np.ndarray:
 # Sliding windows
 
 
-def _forward_doubling(x: np.ndarray, width: int, ufunc: np.ufunc) -> np.ndarray:
-    """out[..., i] = ufunc-reduce of x[..., i : i+width], cut at the end (a new array).
+class Arena:
+    """Scratch arrays reused across the chunks of one whole-trace evaluation.
+
+    Every chunk asks for the same sequence of arrays (same formula, same chunk length), so
+    request k of a chunk reuses buffer k of the previous one: no allocation, no page faults
+    (freed temporaries are otherwise handed back to the OS and faulted in again). Buffers of a
+    chunk stay distinct, so results held in the memo are never overwritten within a chunk.
+    """
+
+    __slots__ = ("_bufs", "_next")
+
+    def __init__(self) -> None:
+        self._bufs: list[np.ndarray] = []
+        self._next = 0
+
+    def reset(self) -> None:
+        self._next = 0
+
+    def take(self, shape: tuple[int, ...]) -> np.ndarray:
+        i = self._next
+        self._next = i + 1
+        if i < len(self._bufs):
+            buf = self._bufs[i]
+            if buf.shape == shape:
+                return buf
+            self._bufs[i] = buf = np.empty(shape)
+            return buf
+        buf = np.empty(shape)
+        self._bufs.append(buf)
+        return buf
+
+
+def _forward_doubling(
+    x: np.ndarray, width: int, ufunc: np.ufunc, arena: Arena | None = None
+) -> np.ndarray:
+    """out[..., i] = ufunc-reduce of x[..., i : i+width], cut at the end (a new array, or one
+    of ``arena``'s).
 
     Two buffers take turns as input and output: an in-place update of shifted, overlapping
     slices would make NumPy copy its input first.
     """
     n = x.shape[-1]
     width = min(width, n)
-    a, b = x.copy(), np.empty_like(x)
+    if arena is None:
+        a, b = x.copy(), np.empty_like(x)
+    else:
+        a, b = arena.take(x.shape), arena.take(x.shape)
+        a[...] = x
     span = 1
     while 2 * span <= width:
         ufunc(a[..., : n - span], a[..., span:], out=b[..., : n - span])
@@ -90,7 +128,9 @@ def _forward_blocks(x: np.ndarray, width: int, ufunc: np.ufunc, ident: float) ->
     return ufunc(suffix[..., :n], prefix[..., width - 1 : width - 1 + n])
 
 
-def sliding(x: np.ndarray, lo: int, hi: float, ufunc: np.ufunc) -> np.ndarray:
+def sliding(
+    x: np.ndarray, lo: int, hi: float, ufunc: np.ufunc, arena: Arena | None = None
+) -> np.ndarray:
     """out[..., t] = reduce of x[..., t+lo : t+hi+1] cut at the end; identity when empty.
 
     Args:
@@ -106,7 +146,7 @@ def sliding(x: np.ndarray, lo: int, hi: float, ufunc: np.ufunc) -> np.ndarray:
     if width >= _BLOCK_WIDTH and width < n:
         m = _forward_blocks(x, width, ufunc, ident)
     else:
-        m = _forward_doubling(x, width, ufunc)
+        m = _forward_doubling(x, width, ufunc, arena)
     if lo:
         m[..., : n - lo] = m[..., lo:]
         m[..., n - lo :] = ident
@@ -177,7 +217,9 @@ def until(phi: np.ndarray, psi: np.ndarray, lo: int, hi: float) -> np.ndarray:
 # The evaluator
 
 
-def evaluate(phi: Formula, atom: Atom, neg: Neg = _negate) -> np.ndarray:
+def evaluate(
+    phi: Formula, atom: Atom, neg: Neg = _negate, arena: Arena | None = None
+) -> np.ndarray:
     """Robustness signal of ``phi`` given the signal of each atom (predicate or ``true``).
 
     Args:
@@ -187,11 +229,14 @@ def evaluate(phi: Formula, atom: Atom, neg: Neg = _negate) -> np.ndarray:
 
     Shared subformulas are evaluated once.
     """
-    return evaluate_nodes(phi, atom, neg)[phi]
+    return evaluate_nodes(phi, atom, neg, arena)[phi]
 
 
-def evaluate_nodes(phi: Formula, atom: Atom, neg: Neg = _negate) -> dict[Formula, np.ndarray]:
-    """The robustness signal of every subformula of ``phi`` (see :func:`evaluate`)."""
+def evaluate_nodes(
+    phi: Formula, atom: Atom, neg: Neg = _negate, arena: Arena | None = None
+) -> dict[Formula, np.ndarray]:
+    """The robustness signal of every subformula of ``phi`` (see :func:`evaluate`); with an
+    ``arena`` the and / or / F / G results live in its buffers."""
     memo: dict[Formula, np.ndarray] = {}
 
     def ev(node: Formula) -> np.ndarray:
@@ -206,17 +251,21 @@ def evaluate_nodes(phi: Formula, atom: Atom, neg: Neg = _negate) -> dict[Formula
             case And(args):
                 out = ev(args[0])
                 for a in args[1:]:
-                    out = np.minimum(out, ev(a))
+                    other = ev(a)
+                    out = np.minimum(out, other, out=None if arena is None else
+                                     arena.take(np.broadcast_shapes(out.shape, other.shape)))
             case Or(args):
                 out = ev(args[0])
                 for a in args[1:]:
-                    out = np.maximum(out, ev(a))
+                    other = ev(a)
+                    out = np.maximum(out, other, out=None if arena is None else
+                                     arena.take(np.broadcast_shapes(out.shape, other.shape)))
             case Implies(left, right):
                 out = np.maximum(neg(ev(left)), ev(right))
             case Eventually(arg, lo, hi):
-                out = sliding(ev(arg), lo, hi, np.maximum)
+                out = sliding(ev(arg), lo, hi, np.maximum, arena)
             case Always(arg, lo, hi):
-                out = sliding(ev(arg), lo, hi, np.minimum)
+                out = sliding(ev(arg), lo, hi, np.minimum, arena)
             case Until(left, right, lo, hi):
                 out = until(ev(left), ev(right), lo, hi)
             case _:
@@ -228,13 +277,18 @@ def evaluate_nodes(phi: Formula, atom: Atom, neg: Neg = _negate) -> dict[Formula
     return memo
 
 
-def predicate_values(pred: Predicate, signals: dict[str, np.ndarray]) -> np.ndarray:
+def predicate_values(
+    pred: Predicate, signals: dict[str, np.ndarray], arena: Arena | None = None
+) -> np.ndarray:
     """``sign * (sum_i w_i x_i - c)``: the robustness signal of a predicate."""
     (name, coef), *rest = pred.terms
     if not rest:
-        acc = signals[name] * (coef * pred.sign)
+        x = signals[name]
+        if arena is not None and coef * pred.sign == 1.0 and not pred.threshold:
+            return x  # x > 0 itself: a view of the chunk, read only (results are copied out)
+        acc = np.multiply(x, coef * pred.sign, out=None if arena is None else arena.take(x.shape))
         if pred.threshold:
-            acc = acc - pred.threshold * pred.sign
+            acc = np.subtract(acc, pred.threshold * pred.sign, out=None if arena is None else acc)
         return acc
     # terms that overflow to +inf and -inf give NaN from finite samples: refuse it
     with np.errstate(over="ignore", invalid="ignore"):
@@ -253,11 +307,13 @@ def predicate_values(pred: Predicate, signals: dict[str, np.ndarray]) -> np.ndar
     return acc
 
 
-def _atoms(signals: dict[str, np.ndarray], shape: tuple[int, ...]) -> Atom:
+def _atoms(
+    signals: dict[str, np.ndarray], shape: tuple[int, ...], arena: Arena | None = None
+) -> Atom:
     def atom(node: Formula) -> np.ndarray:
         if isinstance(node, TrueF):
             return np.full(shape, INF)
-        return predicate_values(node, signals)  # type: ignore[arg-type]
+        return predicate_values(node, signals, arena)  # type: ignore[arg-type]
 
     return atom
 
@@ -292,11 +348,13 @@ def robustness_signal(phi: Formula, trace: Any) -> np.ndarray:
     # rho at t reads only samples t .. t + hrz: evaluate in overlapping chunks so that every
     # temporary stays small and cache-resident (large fresh arrays cost page faults).
     out = np.empty(shape)
+    arena = Arena()
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         end = min(stop + int(hrz), n)
         part = {k: v[..., start:end] for k, v in signals.items()}
-        value = evaluate(phi, _atoms(part, shape[:-1] + (end - start,)))
+        arena.reset()
+        value = evaluate(phi, _atoms(part, shape[:-1] + (end - start,), arena), arena=arena)
         out[..., start:stop] = value[..., : stop - start]
     return out
 

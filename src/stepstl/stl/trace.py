@@ -143,8 +143,11 @@ def as_signals(
         start, stop = window(shape[-1])
         out = {name: arr[..., start:stop] for name, arr in out.items()}
     for name, arr in out.items():
-        # min and max propagate NaN and expose inf without a temporary mask array
-        if arr.size and not (np.isfinite(arr.min()) and np.isfinite(arr.max())):
+        # one pass: a sum is NaN or inf when a sample is; a finite-sample sum can overflow too,
+        # so the mask decides
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = np.add.reduce(arr, axis=None) if arr.size else 0.0
+        if not np.isfinite(total) and not np.isfinite(arr).all():
             bad = np.argwhere(~np.isfinite(arr))[0]
             value = arr[tuple(bad)]
             index = tuple(int(i) for i in bad)
