@@ -1,23 +1,34 @@
-"""STL speed benchmark (issue 2): stepstl against rtamt 0.4.10, stlrom 0.3.0 and stljax 1.1.3.
+"""STL speed benchmark (issues 2 and 17): stepstl against rtamt 0.4.10, stlrom 0.3.0 and stljax 1.1.3.
 
-Run it in the peers' own environment (made by ``bench/setup_peers.sh``)::
+Run it in the peers' own environment (a venv with --system-site-packages, see
+``bench/setup_peers.sh``; this session's is ``bench/.venv-peers``), with this checkout first on
+the path::
 
-    bench/.venv/bin/python bench/stl_speed.py            # full run, ~4 min on 2 cores
-    bench/.venv/bin/python bench/stl_speed.py --quick    # N <= 1e5, fewer repeats, < 1 min
-    bench/.venv/bin/python bench/stl_speed.py --json /tmp/stl_speed.json
+    PYTHONPATH=src bench/.venv-peers/bin/python bench/stl_speed.py            # full run
+    PYTHONPATH=src bench/.venv-peers/bin/python bench/stl_speed.py --quick    # N <= 1e5
+    PYTHONPATH=src bench/.venv-peers/bin/python bench/stl_speed.py --json /tmp/stl_speed.json
 
 With plain ``python`` a missing peer is skipped with a note. Every measurement runs in this one
-process, on the same traces, so the printed ratios compare like with like.
+process, on the same traces, so the printed ratios compare like with like; contenders of one
+cell are timed in alternating rounds, so load from other processes hits them alike.
 
-What is measured (times are the median of repeats; min in the JSON):
+What is measured, each tool in its best use (stated again above every table):
 
-1. full-trace robustness signal of F1-F6 for N = 1e3 .. 1e6 (ours, stlrom, rtamt), plus the
-   interval-width sweep ``G[0,w](x > 0)`` at the largest N;
-2. robustness at t = 0 on the largest trace;
-3. online monitors, per step over 1e4 steps: our ``SignalMonitor`` against rtamt's online
-   monitor (both emit rho(k - H) at step k), and our ``Monitor`` (robust satisfaction interval
-   at t = 0) against stlrom's online bounds, over the first H + 1 steps;
-4. smooth robustness forward + backward on F3, B = 1024, T = 128 (ours in torch, stljax in jax);
+1. full-trace robustness signal of F1-F6 for N = 1e3 .. 1e6: ours ``robustness_signal``;
+   stlrom ``eval_rob(0, N-1-H)`` called again and again on one loaded monitor (data added and
+   ``get_monitor`` done once, untimed); rtamt ``evaluate`` on its offline spec; and one NumPy
+   pass (``np.minimum`` of two arrays of N samples) as the floor. Plus the interval-width sweep
+   ``G[0,w](x > 0)`` at the largest N;
+2. robustness at t = 0 on the largest trace: ours ``robustness(phi, trace, 0)``; stlrom
+   ``eval_rob(0)`` repeated on one loaded monitor (its first call on a fresh monitor is
+   reported too); rtamt ``evaluate`` on the H + 1 samples the value depends on;
+3. online monitors, per step: our ``SignalMonitor`` against rtamt's online monitor (both emit
+   rho(k - H) at step k, 1e4 steps), and our ``Monitor`` (robust satisfaction interval at
+   t = 0) over the first H + 1 steps and over 1e4 steps, against stlrom's online loop
+   (``add_sample`` + ``get_online_rob``) over the first H + 1 steps;
+4. smooth robustness forward + backward on F3, B = 1024, T = 128, with the default thread
+   policy (one torch thread) and with two threads, in the same run (ours in torch, stljax in
+   jax);
 5. value cross-checks against rtamt (and stlrom), with the cause of every disagreement.
 
 Peers' conventions handled here: rtamt intervals are in seconds of a 1 s sampling period (so in
@@ -80,6 +91,10 @@ TARGET_VS_STLROM = 10.0
 TARGET_VS_RTAMT = 100.0
 TARGET_ONLINE_US = 15.0
 TARGET_SMOOTH_MS = 20.0
+# Targets of issue 17.
+TARGET_T0_VS_STLROM = 2.0  # robustness at t = 0 against stlrom's loaded-monitor eval_rob
+TARGET_MONITOR_US = 10.0  # Monitor.update median, first H + 1 steps and 1e4 steps
+TARGET_VS_NUMPY_PASS = 3.0  # whole signal of F1, F2 at the largest N against one np.minimum
 
 
 def note(msg: str) -> None:
@@ -474,13 +489,15 @@ def bench_offline(cfg: Config, data: dict, rt: Rtamt | None, sr: Stlrom | None,
             cell: dict[str, Any] = {}
             h = int(horizon(phi))
             ours_fn = lambda phi=phi, tr=tr: robustness_signal(phi, tr)
-            contenders = {"ours": Contender(ours_fn, cfg.reps_ours)}
+            contenders = {"ours": Contender(ours_fn, cfg.reps_ours),
+                          "numpy": Contender(lambda tr=tr: np.minimum(tr["x"], tr["y"]),
+                                             cfg.reps_ours)}
             if drv is not None and n - 1 - h > 0:
                 end = float(n - 1 - h)  # only windows that fit in the data (stlrom may crash past it)
+                mon = sr.monitor(drv, f"phi_{k}")  # its best use: one loaded monitor, reused
                 contenders["stlrom"] = Contender(
-                    lambda m, end=end: m.eval_rob(0.0, end), max(cfg.reps_peer, cfg.reps_ours),
-                    setup=lambda k=k, drv=drv: sr.monitor(drv, f"phi_{k}"),
-                    budget_s=cfg.peer_budget_s,
+                    lambda mon=mon, end=end: mon.eval_rob(0.0, end),
+                    max(cfg.reps_peer, cfg.reps_ours), budget_s=cfg.peer_budget_s,
                 )
             cell.update(measure_interleaved(contenders))
             if rt is not None:
@@ -503,11 +520,16 @@ def bench_offline(cfg: Config, data: dict, rt: Rtamt | None, sr: Stlrom | None,
     for k in phis:
         for n in cfg.sizes:
             c = {t: Timing(**v) for t, v in res["offline"][k][n].items()}
-            rows.append([k, f"{n:.0e}", fmt_s(c["ours"]), fmt_s(c.get("stlrom")),
+            rows.append([k, f"{n:.0e}", fmt_s(c["ours"]), fmt_s(c.get("numpy")),
+                         (f"{c['ours'].median / c['numpy'].median:.2f}" if "numpy" in c else "-"),
+                         fmt_s(c.get("stlrom")),
                          fmt_s(c.get("rtamt")), ratio(c.get("stlrom"), c["ours"]),
                          ratio(c.get("rtamt"), c["ours"])])
-    print(md_table(["formula", "N", "ours ms", "stlrom ms", "rtamt ms", "vs stlrom",
-                    "vs rtamt"], rows))
+    print("ours: robustness_signal(phi, trace); numpy: np.minimum(x, y) on the same N (one pass, "
+          "the floor); stlrom: eval_rob(0, N-1-H) repeated on one loaded monitor (add_sample "
+          "and get_monitor untimed); rtamt: evaluate(dataset) on its offline spec.\n")
+    print(md_table(["formula", "N", "ours ms", "numpy pass ms", "ours / numpy pass",
+                    "stlrom ms", "rtamt ms", "vs stlrom", "vs rtamt"], rows))
     big, prev = cfg.sizes[-1], cfg.sizes[-2]
     rows = []
     span = math.log10(big / prev)
@@ -537,9 +559,10 @@ def bench_widths(cfg: Config, data: dict, sr: Stlrom | None, res: dict) -> None:
     for w, phi in phis.items():
         contenders = {"ours": Contender(lambda phi=phi: robustness_signal(phi, tr), cfg.reps_ours)}
         if drv is not None:
+            mon = sr.monitor(drv, f"w{w}")  # one loaded monitor, reused
             contenders["stlrom"] = Contender(
-                lambda m, w=w: m.eval_rob(0.0, float(n - 1 - w)), cfg.reps_ours,
-                setup=lambda w=w: sr.monitor(drv, f"w{w}"), budget_s=cfg.peer_budget_s)
+                lambda mon=mon, w=w: mon.eval_rob(0.0, float(n - 1 - w)), cfg.reps_ours,
+                budget_s=cfg.peer_budget_s)
         cell = measure_interleaved(contenders)
         res["widths"][w] = {t: asdict(v) for t, v in cell.items()}
     base = Timing(**res["widths"][WIDTHS[0]]["ours"])
@@ -557,38 +580,56 @@ def bench_widths(cfg: Config, data: dict, sr: Stlrom | None, res: dict) -> None:
 def bench_t0(cfg: Config, data: dict, rt: Rtamt | None, sr: Stlrom | None, res: dict) -> None:
     n = cfg.sizes[-1]
     section(f"3. Robustness at t = 0 (trace of N = {n:.0e}), median us")
-    print("ours and stlrom get the whole trace; rtamt (offline only computes whole signals) gets "
-          "the H + 1 samples the value depends on; 'ours on H+1 prefix' is ours given those too. "
-          "Ratios are against ours on the whole trace.\n")
+    print("ours: robustness(phi, trace, 0) on the whole trace (its cached evaluation plan reads "
+          "the H + 1 samples t = 0 depends on); stlrom (best use): eval_rob(0) repeated on one "
+          "monitor of a driver loaded with the whole trace, and separately its first call on a "
+          "fresh get_monitor() (the old column); rtamt: evaluate() on the H + 1 samples (its "
+          "offline monitor only computes whole signals). Each cell: median of interleaved "
+          "rounds of calls.\n")
     tr = data[n]
     phis = {k: parse(v) for k, v in FORMULAS.items()}
     drv = sr.driver({f"phi_{k}": to_stlrom(p) for k, p in phis.items()}, tr["x"], tr["y"]) if sr else None
     res["t0"] = {}
     rows = []
+    inner = 200  # calls per timed sample: single calls are a few microseconds
+
+    def batch(fn: Callable[[], Any]) -> Callable[[], None]:
+        def run() -> None:
+            for _ in range(inner):
+                fn()
+        return run
+
     for k, phi in phis.items():
         h = int(horizon(phi))
-        cell = {"ours": measure(lambda: robustness(phi, tr, 0), max(cfg.reps_ours, 20))}
-        prefix = {"x": tr["x"][: h + 1], "y": tr["y"][: h + 1]}
-        cell["ours_prefix"] = measure(lambda: robustness(phi, prefix, 0), max(cfg.reps_ours, 20))
+        robustness(phi, tr, 0)  # builds and caches the plan
+        contenders = {"ours": Contender(batch(lambda phi=phi: robustness(phi, tr, 0)), 25)}
         values = {"ours": robustness(phi, tr, 0)}
         if drv is not None:
-            cell["stlrom"] = measure(lambda m: m.eval_rob(0.0), max(cfg.reps_peer, 20),
-                                     setup=lambda: sr.monitor(drv, f"phi_{k}"))
-            values["stlrom"] = sr.monitor(drv, f"phi_{k}").eval_rob(0.0)
+            mon = sr.monitor(drv, f"phi_{k}")
+            values["stlrom"] = mon.eval_rob(0.0)
+            contenders["stlrom"] = Contender(batch(lambda mon=mon: mon.eval_rob(0.0)), 25)
+        cell = {key: Timing(t.median / inner, t.min / inner, t.repeats * inner)
+                for key, t in measure_interleaved(contenders).items()}
+        if drv is not None:
+            cell["stlrom_first"] = measure(lambda m: m.eval_rob(0.0), max(cfg.reps_peer, 20),
+                                           setup=lambda k=k: sr.monitor(drv, f"phi_{k}"))
         if rt is not None:
             spec = rt.offline_spec(to_rtamt(phi, until_rewrite=True))
             ds = rt.dataset(tr["x"][: h + 1], tr["y"][: h + 1])
             cell["rtamt"] = measure(lambda: spec.evaluate(ds), max(cfg.reps_peer, 20))
             values["rtamt"] = rt.values(spec.evaluate(ds))[0]
         res["t0"][k] = {"times": {t: asdict(v) for t, v in cell.items()}, "values": values}
-        agree = all(close(v, values["ours"], 1e-9) for v in values.values())
-        rows.append([k, fmt_s(cell["ours"], "us"), fmt_s(cell["ours_prefix"], "us"),
-                     fmt_s(cell.get("stlrom"), "us"),
-                     fmt_s(cell.get("rtamt"), "us"), ratio(cell.get("stlrom"), cell["ours"]),
-                     ratio(cell.get("rtamt"), cell["ours"]), f"{values['ours']:.4f}",
-                     "yes" if agree else "NO " + str(values)])
-    print(md_table(["formula", "ours us", "ours on H+1 prefix us", "stlrom us", "rtamt us",
-                    "vs stlrom", "vs rtamt", "rho(0)", "all agree"], rows))
+        agree = {t: bool(close(v, values["ours"], 1e-9)) for t, v in values.items()}
+        rows.append([k, h + 1, fmt_s(cell["ours"], "us"), fmt_s(cell.get("stlrom"), "us"),
+                     ratio(cell.get("stlrom"), cell["ours"]),
+                     fmt_s(cell.get("stlrom_first"), "us"),
+                     ratio(cell.get("stlrom_first"), cell["ours"]),
+                     fmt_s(cell.get("rtamt"), "us"), ratio(cell.get("rtamt"), cell["ours"]),
+                     f"{values['ours']:.4f}",
+                     ", ".join(f"{t} {'=' if ok else '!='}" for t, ok in agree.items() if t != "ours")])
+    print(md_table(["formula", "samples read", "ours us", "stlrom loaded us", "vs stlrom loaded",
+                    "stlrom first call us", "vs stlrom first", "rtamt us", "vs rtamt", "rho(0)",
+                    "peers' value vs ours"], rows))
 
 
 def _samples(x: np.ndarray, y: np.ndarray) -> list[dict[str, float]]:
@@ -717,6 +758,12 @@ def bench_online(cfg: Config, rt: Rtamt | None, sr: Stlrom | None, res: dict) ->
             t, verdicts = _per_step(m0.update, first)
             vt.append(t)
         cell["verdict"] = _stats(np.concatenate(vt))
+        lt = []
+        for _ in range(cfg.online_runs):
+            m1 = Monitor(phi)
+            t, _out = _per_step(m1.update, samples)
+            lt.append(t)
+        cell["verdict_long"] = _stats(np.concatenate(lt))
         rho0 = float(offline[0])
         last = verdicts[-1]
         lo_ok = all(v.rho_lo <= rho0 + 1e-9 and v.rho_hi >= rho0 - 1e-9 for v in verdicts)
@@ -750,6 +797,8 @@ def bench_online(cfg: Config, rt: Rtamt | None, sr: Stlrom | None, res: dict) ->
                      if rself else "-"])
         sm = cell.get("stlrom_online", {}).get("median_us")
         vrows.append([k, h + 1, f"{cell['verdict']['median_us']:.2f}",
+                      f"{cell['verdict']['mean_us']:.2f}",
+                      f"{cell['verdict_long']['median_us']:.2f}",
                       f"{sm:.2f}" if sm else "-",
                       f"{sm / cell['verdict']['median_us']:.2f}x" if sm else "-",
                       "yes" if lo_ok else "NO",
@@ -759,9 +808,11 @@ def bench_online(cfg: Config, rt: Rtamt | None, sr: Stlrom | None, res: dict) ->
           "(until rewritten to ours):\n")
     print(md_table(["formula", "H", "ours median us", "ours mean us", "rtamt median us",
                     "rtamt / ours", "ours == offline", "rtamt online != its offline"], rows))
-    print("\nMonitor (robust satisfaction interval of rho(0)) against stlrom's online bounds, "
-          "over the first H + 1 steps:\n")
-    print(md_table(["formula", "steps", "ours median us", "stlrom median us", "stlrom / ours",
+    print("\nMonitor.update (robust satisfaction interval of rho(0)) against stlrom's online "
+          "loop (add_sample + get_online_rob on one driver), over the first H + 1 steps; ours "
+          f"also over {steps} steps (after H + 1 the verdict is final):\n")
+    print(md_table(["formula", "steps", "ours median us", "ours mean us",
+                    f"ours median us, {steps} steps", "stlrom median us", "stlrom / ours",
                     "ours contains rho(0)", "stlrom steps excluding rho(0)"], vrows))
 
 
@@ -779,19 +830,35 @@ def bench_smooth(cfg: Config, res: dict) -> None:
     B, T, beta = 1024, 128, 10.0
     rng = np.random.default_rng(SEED + 3)
     xn, yn = rng.standard_normal((B, T)), rng.standard_normal((B, T))
-    res["smooth"] = {"torch_threads": torch.get_num_threads()}
+    from stepstl.stl.smooth import THREADS_DEFAULT
+
+    res["smooth"] = {"torch_threads_default": THREADS_DEFAULT,
+                     "torch_threads_at_start": torch.get_num_threads()}
     rows = []
     for dtype in (torch.float32, torch.float64):
         x = torch.tensor(xn, dtype=dtype, requires_grad=True)
         y = torch.tensor(yn, dtype=dtype, requires_grad=True)
         for method in ("softmax", "logsumexp"):
-            def step() -> None:
+            def step(threads: int | None = THREADS_DEFAULT, method: str = method) -> None:
                 x.grad = y.grad = None
-                smooth_robustness(phi, {"x": x, "y": y}, beta=beta, method=method).sum().backward()
-            t = measure(step, cfg.smooth_reps, warmup=2)
+                smooth_robustness(phi, {"x": x, "y": y}, beta=beta, method=method,
+                                  threads=threads).sum().backward()
+            # the default policy and two threads, in alternating rounds (same load)
+            cells = measure_interleaved({
+                "default": Contender(step, cfg.smooth_reps),
+                "2 threads": Contender(lambda step=step: step(2), cfg.smooth_reps,
+                                       budget_s=10.0),
+            }, warmup=2)
+            torch.set_num_threads(THREADS_DEFAULT or torch.get_num_threads())
+            t = cells["default"]
             res["smooth"][f"ours/{method}/{dtype}"] = asdict(t)
-            rows.append([f"ours ({method})", str(dtype).replace("torch.", ""), fmt_s(t),
-                         f"{t.min * 1e3:.3g}", "-"])
+            res["smooth"][f"ours-2threads/{method}/{dtype}"] = asdict(cells["2 threads"])
+            rows.append([f"ours ({method}), default: {THREADS_DEFAULT} thread",
+                         str(dtype).replace("torch.", ""), fmt_s(t), f"{t.min * 1e3:.3g}", "-"])
+            t2 = cells["2 threads"]
+            rows.append([f"ours ({method}), threads=2", str(dtype).replace("torch.", ""),
+                         fmt_s(t2), f"{t2.min * 1e3:.3g}",
+                         f"2 threads / default: {t2.median / t.median:.2f}"])
     jax, stljax = optional("jax"), optional("stljax.formula")
     if jax is not None and stljax is not None:
         jnp = jax.numpy
@@ -818,7 +885,8 @@ def bench_smooth(cfg: Config, res: dict) -> None:
     if "stljax_exact_vs_ours" in res["smooth"]:
         print(f"\nstljax exact robustness at t = 0 against ours (float32 inputs): "
               f"{res['smooth']['stljax_exact_vs_ours']}")
-    print(f"(torch threads: {res['smooth']['torch_threads']})")
+    print(f"(thread policy: stepstl.stl.smooth.THREADS_DEFAULT = {THREADS_DEFAULT}; stljax runs "
+          "with jax's own threads)")
 
 
 def crosscheck(rt: Rtamt | None, sr: Stlrom | None, res: dict) -> None:
@@ -956,6 +1024,25 @@ def summary(cfg: Config, res: dict) -> None:
             r = c["rtamt"]["median_us"]
             rows.append([f"online {k} faster than rtamt", f"{r / m:.2f}x",
                          "PASS" if r > m else "FAIL"])
+    # issue 17
+    for k, c in res.get("t0", {}).items():
+        tm = c["times"]
+        if "stlrom" in tm:
+            r = tm["stlrom"]["median"] / tm["ours"]["median"]
+            rows.append([f"t=0 {k} >= {TARGET_T0_VS_STLROM:g}x stlrom loaded eval_rob",
+                         f"{r:.2f}x", "PASS" if r >= TARGET_T0_VS_STLROM else "FAIL"])
+    for k, c in res.get("online", {}).items():
+        for key, what in (("verdict", "first H+1 steps"), ("verdict_long", "1e4 steps")):
+            if key in c:
+                m = c[key]["median_us"]
+                rows.append([f"Monitor {k} median <= {TARGET_MONITOR_US:g} us, {what}",
+                             f"{m:.2f} us", "PASS" if m <= TARGET_MONITOR_US else "FAIL"])
+    for k in ("F1", "F2"):
+        c = off.get(k, {}).get(big)
+        if c and "numpy" in c:
+            r = c["ours"]["median"] / c["numpy"]["median"]
+            rows.append([f"offline {k} N={big:.0e} within {TARGET_VS_NUMPY_PASS:g}x one np.minimum",
+                         f"{r:.2f}x", "PASS" if r <= TARGET_VS_NUMPY_PASS else "FAIL"])
     sm = res.get("smooth", {})
     for key in ("ours/softmax/torch.float32", "ours/logsumexp/torch.float32",
                 "ours/softmax/torch.float64", "ours/logsumexp/torch.float64"):
@@ -1007,7 +1094,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = config(args.quick)
     only = set(args.only.split(","))
     res: dict[str, Any] = {"config": asdict(cfg), "machine": machine()}
-    print("# STL speed benchmark (issue 2)\n")
+    print("# STL speed benchmark (issues 2 and 17)\n")
     mach = res["machine"]
     print(f"{mach['date_utc']}; {mach['cpu']}; nproc {mach['nproc']}; python {mach['python']}; "
           f"numpy {mach['numpy']}; load average at start {mach['loadavg_start'][0]:.2f}")

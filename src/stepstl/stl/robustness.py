@@ -98,11 +98,16 @@ def _forward_doubling(
     n = x.shape[-1]
     width = min(width, n)
     if arena is None:
-        a, b = x.copy(), np.empty_like(x)
+        a, b = np.empty_like(x), np.empty_like(x)
     else:
         a, b = arena.take(x.shape), arena.take(x.shape)
+    if width < 2:
         a[...] = x
-    span = 1
+        return a
+    # the first level reads x itself (no copy of the input)
+    ufunc(x[..., : n - 1], x[..., 1:], out=a[..., : n - 1])
+    a[..., n - 1 :] = x[..., n - 1 :]
+    span = 2
     while 2 * span <= width:
         ufunc(a[..., : n - span], a[..., span:], out=b[..., : n - span])
         b[..., n - span :] = a[..., n - span :]
