@@ -17,11 +17,29 @@ Two monitors over the same syntax tree:
   minima), bounded until a block decomposition, and shorter-delay operands a delay line.
   ``finish()`` returns the values left when the trace ends, under the finite-trace convention.
 
-How the interval is computed: every atom (predicate or ``true``) at a step not yet seen is
-replaced by -inf for the lower bound and +inf for the upper one, negation swaps the bounds, and
-the exact vectorized semantics run on the ``horizon + 1`` stored steps. Every other operator is
-monotone, so this yields bounds over all continuations; a window cut by an early end of the
-trace only drops unknown operands, which the substitution already bounds.
+What the interval is: every atom (predicate or ``true``) at a step not yet seen is replaced by
+-inf for the lower bound and +inf for the upper one, negation swaps the bounds, and the exact
+semantics are evaluated over the ``horizon + 1`` steps. Every other operator is monotone, so
+this yields bounds over all continuations; a window cut by an early end of the trace only drops
+unknown operands, which the substitution already bounds.
+
+How it is computed, incrementally (the from-scratch substitution is the reference in
+``tests/stl/naive.py``): negations are pushed to the predicates, and every occurrence of a
+subformula is needed at a static range of steps (the root at 0). At sample j a node is *final*
+at the steps t <= j - hrz (it reads only known samples), *blank* at t > j - e (it reads none:
+its value is the all-unknown one) and partial in between. Each node takes its one new final
+value per sample (windows through an amortized O(1) monotone list, until through a resumable
+running minimum); the bounds then come from a walk from the root that stops at final values,
+at blank ones, at values that are one constant whenever a node is not final (e.g. ``F`` over a
+predicate is +inf in the upper bound until its window is seen), and at alpha-beta cuts (a
+subformula under a min is only refined while it can lower it). Once the bounds are equal, they
+stay. Memory: O(horizon) per subformula; horizons above ``max_horizon`` (default
+:data:`MAX_HORIZON` steps) are refused with a :class:`~stepstl.errors.MonitorError`.
+
+Samples are mappings from signal name to a real number (``int``, ``float``, ``bool``, NumPy
+real scalars); strings, complex numbers, datetimes, integers beyond the float64 range and
+non-finite values are refused with a :class:`~stepstl.errors.TraceError`, alike in both
+monitors.
 """
 
 from __future__ import annotations
