@@ -58,6 +58,7 @@ from stepstl.errors import MonitorError, TraceError, UnknownSignalError, one_of
 from stepstl.stl.ast import (
     Always, And, Eventually, Formula, Implies, Not, Or, Predicate, TrueF, Until, horizon,
 )
+from stepstl.stl.plan import _Bool, _Const, _Neg, _nnf, _Pred, _Win
 from stepstl.stl.robustness import robustness_signal
 
 INF = math.inf
@@ -188,8 +189,6 @@ class _Node:
 
 def _anchored(node: Any, s: int, f: int, out: list[_Node]) -> _Node:
     """Build the node tree for the NNF ``node`` needed at steps s..f (post-order in ``out``)."""
-    from stepstl.stl.plan import _Bool, _Const, _Neg, _Pred, _Until, _Win
-
     if isinstance(node, _Pred):
         n = _Node(_LIT)
         n.terms, n.bias, n.source = node.terms, node.b, node.source
@@ -295,8 +294,6 @@ class _Anchor:
     """
 
     def __init__(self, phi: Formula) -> None:
-        from stepstl.stl.plan import _nnf
-
         self.nodes: list[_Node] = []
         self.root = _anchored(_nnf(phi), 0, 0, self.nodes)
         self.j = -1

@@ -157,16 +157,13 @@ ArrayFn = Callable[[Cols, int], Any]
 ScalarFn = Callable[[Cols, int], Any]
 
 
-class _NanCheck:
+def _nan_error(pred: _Pred, values: Any, start: int) -> TraceError:
     """Multi-signal predicates can give inf - inf = NaN from finite samples; refuse it."""
-
-    @staticmethod
-    def fail(pred: _Pred, values: Any, start: int) -> None:
-        bad = next(i for i, v in enumerate(values) if v != v)
-        raise TraceError(
-            f"predicate {pred.source} is NaN at step {start + bad} of the window although every "
-            "sample is finite: its terms overflow float64 (inf - inf); rescale the signals"
-        )
+    bad = next(i for i, v in enumerate(values) if v != v)
+    return TraceError(
+        f"predicate {pred.source} is NaN at step {start + bad} of the window although every "
+        "sample is finite: its terms overflow float64 (inf - inf); rescale the signals"
+    )
 
 
 def _pred_list_values(pred: _Pred, cols: Cols, s: int, e: int) -> list[float]:
@@ -187,7 +184,7 @@ def _pred_list_values(pred: _Pred, cols: Cols, s: int, e: int) -> list[float]:
         acc = [a - b for a in acc]
     total = sum(acc)
     if total != total:
-        _NanCheck.fail(pred, acc, s)
+        raise _nan_error(pred, acc, s)
     return acc
 
 
@@ -210,7 +207,7 @@ def _pred_array_values(pred: _Pred, cols: Cols, s: int, e: int) -> np.ndarray:
             acc -= b
     total = np.add.reduce(acc)
     if total != total:
-        _NanCheck.fail(pred, acc.tolist(), s)
+        raise _nan_error(pred, acc.tolist(), s)
     return acc
 
 
