@@ -54,7 +54,7 @@ def test_imports_point_down_the_package_order(path):
     assert package in ORDER, f"add the new package {package!r} to ORDER (and DESIGN.md)"
     for name in imports_of(path):
         parts = name.split(".")
-        if parts[0] != "stepstl" or len(parts) < 2 or parts[1] in ("errors", package):
+        if parts[0] != "stepstl" or len(parts) < 2 or parts[1] in ("errors", "textio", package):
             continue
         assert parts[1] in ORDER[: ORDER.index(package)], f"{rel(path)} imports {name}"
 

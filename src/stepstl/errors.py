@@ -146,6 +146,10 @@ class OutputExistsError(StepError, FileExistsError):
     """An output file already exists and overwriting was not asked for."""
 
 
+class OutputPathError(StepError, OSError):
+    """An output path cannot be created or written (below a file, no permission, ...)."""
+
+
 def fresh_output(path, *, overwrite: bool = False):
     """Return ``path`` as a ``Path`` ready to be written, its folder created.
 
@@ -161,7 +165,11 @@ def fresh_output(path, *, overwrite: bool = False):
             f"{str(out)!r} already exists; choose another path, delete it, or pass "
             "--force (overwrite=True) to replace it"
         )
-    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent is a file, no permission, read-only file system
+        raise OutputPathError(f"cannot create the folder of {str(out)!r}: "
+                              f"{exc.strerror or exc}; give a path you can write to") from None
     return out
 
 

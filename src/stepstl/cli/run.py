@@ -90,7 +90,9 @@ class _Filmed:
 
 
 def _fresh_dir(out: Path, force: bool) -> None:
-    from stepstl.errors import OutputExistsError
+    import os
+
+    from stepstl.errors import OutputExistsError, OutputPathError
 
     if out.exists() and not out.is_dir():
         raise OutputExistsError(f"--out {str(out)!r} is a file; give a folder path")
@@ -98,7 +100,17 @@ def _fresh_dir(out: Path, force: bool) -> None:
         raise OutputExistsError(
             f"--out {str(out)!r} exists and is not empty; choose another folder, delete it, "
             "or pass --force to write into it")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a parent is a file, no permission, read-only file system
+        blocker = next((p for p in out.parents if p.exists() and not p.is_dir()), None)
+        why = (f"{str(blocker)!r} is a file, not a folder" if blocker is not None
+               else exc.strerror or str(exc))
+        raise OutputPathError(f"cannot create --out {str(out)!r}: {why}; give a folder path "
+                              "you can write to") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise OutputPathError(f"cannot write into --out {str(out)!r}: permission denied; give "
+                              "a folder path you can write to")
 
 
 def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace,
@@ -165,10 +177,9 @@ def _run_spec(args: argparse.Namespace) -> int:
 
     if args.max_steps < 1:
         raise SpecError(f"--max-steps must be >= 1, got {args.max_steps}")
-    try:
-        text = Path(args.spec).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SpecError(f"cannot read task spec {args.spec!r}: {exc.strerror}") from None
+    from stepstl.textio import read_text
+
+    text = read_text(args.spec, f"task spec {args.spec!r}", SpecError)
     out = Path(args.out)
     _fresh_dir(out, args.force)
 

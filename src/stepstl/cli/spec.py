@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -38,11 +37,9 @@ def _load(args: argparse.Namespace):
     from stepstl.world import Scene, tabletop_scene
 
     scene = Scene.load(args.scene) if args.scene else tabletop_scene()
-    try:
-        text = Path(args.spec).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SpecError(f"cannot read task spec {args.spec!r}: {exc.strerror}") from None
-    return text, scene
+    from stepstl.textio import read_text
+
+    return read_text(args.spec, f"task spec {args.spec!r}", SpecError), scene
 
 
 def _check(args: argparse.Namespace) -> int:

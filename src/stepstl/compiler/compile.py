@@ -83,8 +83,20 @@ class _Channels:
 SETTLE_S = 0.5
 
 
+#: Most control steps one window may span (about 55 hours at dt = 0.02 s). Validation bounds
+#: times by the platform's episode length long before this; the guard keeps a direct call
+#: with a tiny ``dt`` from asking numpy for terabytes later.
+MAX_WINDOW_STEPS = 10_000_000
+
+
 def _steps(seconds: float, dt: float) -> int:
-    return int(round(seconds / dt))
+    steps = seconds / dt
+    if not abs(steps) <= MAX_WINDOW_STEPS:  # also catches inf and nan
+        raise SpecError(
+            f"a time of {seconds:g} s is {steps:g} control steps at dt {dt:g} s, more than the "
+            f"{MAX_WINDOW_STEPS} steps one window may span; use a shorter time or a coarser dt"
+        )
+    return int(round(steps))
 
 
 def _conj(parts: list[Formula]) -> Formula:

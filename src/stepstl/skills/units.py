@@ -45,35 +45,48 @@ def quantity(value: Any, dimension: str) -> float | UnitProblem:
         return UnitProblem(f"expected a {dimension}, got a boolean", expected_text(dimension),
                            "write a number")
     if isinstance(value, (int, float)):
-        if not math.isfinite(value):
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond the float range (about 1.8e308)
+            number = math.inf
+        if not math.isfinite(number):
             return UnitProblem(f"expected a finite {dimension}", expected_text(dimension),
                                "write a finite number")
-        return float(value)
+        return number
     if isinstance(value, str):
         m = _QUANTITY.match(value)
         if not m:
             return UnitProblem(
-                f"cannot read {value!r} as a {dimension}", expected_text(dimension),
+                f"cannot read {_cut(value)} as a {dimension}", expected_text(dimension),
                 "write a number followed by a unit, e.g. \"8 cm\"",
             )
         number, unit = float(m.group(1)), m.group(2)
         if unit in UNITS[dimension]:
-            return number * UNITS[dimension][unit]
+            si = number * UNITS[dimension][unit]
+            if not math.isfinite(si):  # "1e400 s" reads as inf, "1e308 min" overflows
+                return UnitProblem(f"{_cut(value)} is beyond the float range",
+                                   expected_text(dimension), "write a realistic number")
+            return si
         for other, table in UNITS.items():
             if unit in table:
                 return UnitProblem(
-                    f"{value!r} is a {other}, but a {dimension} is needed",
+                    f"{_cut(value)} is a {other}, but a {dimension} is needed",
                     expected_text(dimension),
                     f"give a {dimension} in {', '.join(UNITS[dimension])}",
                 )
         return UnitProblem(
-            f"unknown unit {unit!r} in {value!r}", expected_text(dimension),
+            f"unknown unit {unit!r} in {_cut(value)}", expected_text(dimension),
             f"use one of {', '.join(UNITS[dimension])}",
         )
     return UnitProblem(
         f"expected a {dimension}, got {type(value).__name__}", expected_text(dimension),
         "write a number or a string such as \"8 cm\"",
     )
+
+
+def _cut(text: str, limit: int = 60) -> str:
+    shown = repr(text)
+    return shown if len(shown) <= limit else shown[: limit - 4] + "...'"
 
 
 def vector(value: Any) -> tuple[float, float, float] | UnitProblem:

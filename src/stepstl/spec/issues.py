@@ -49,9 +49,17 @@ def shown(value: Any) -> str:
     import json
 
     try:
-        return json.dumps(value, sort_keys=True)
-    except (TypeError, ValueError):
-        return repr(value)
+        text = json.dumps(value, sort_keys=True)
+    except (TypeError, ValueError, RecursionError):
+        try:
+            text = repr(value)
+        except (ValueError, RecursionError):  # an int beyond Python's digit limit, deep nesting
+            return f"<a {type(value).__name__} too large to show>"
+    return text if len(text) <= _SHOWN_LIMIT else text[: _SHOWN_LIMIT - 3] + "..."
+
+
+#: Longest received value an issue quotes (a 5000-digit number or a pasted essay is cut).
+_SHOWN_LIMIT = 200
 
 
 def format_issues(issues: Sequence[Issue]) -> str:

@@ -8,7 +8,7 @@ filled in, which is what the compiler consumes.
 
 from __future__ import annotations
 
-import json
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -20,7 +20,12 @@ from stepstl.skills.catalog import CONSTRAINT_KINDS, Catalog, SkillDef
 from stepstl.skills.units import UnitProblem, quantity, vector
 from stepstl.spec.issues import Issue, shown
 from stepstl.spec.schema import Subtask, TaskSpec
-from stepstl.world.scene import ROLES, Role, Scene
+from stepstl.textio import check_depth, loads_json, printable
+from stepstl.world.scene import MAX_SPEED_M_S, ROLES, Role, Scene
+
+class _Unreadable(Exception):
+    """JSON text that cannot become a spec (reported as an issue, never raised out)."""
+
 
 _UNIQUE_KINDS = ("time_window", "deadline", "not_before", "hold_for", "goal_position")
 _TIMING_KINDS = ("time_window", "deadline", "not_before")
@@ -163,12 +168,19 @@ class _Checker:
             return spec, spec.model_dump(mode="json")
         if isinstance(spec, (str, bytes)):
             try:
-                spec = json.loads(spec)
-            except json.JSONDecodeError as exc:
-                self.add("$", "invalid_json", f"the task spec is not valid JSON: {exc.msg} at "
-                         f"line {exc.lineno}, column {exc.colno}", "a JSON object",
-                         str(spec)[:80], "return only the JSON object, without prose or code "
-                         "fences", raw=True)
+                spec = loads_json(spec, "the task spec", _Unreadable)
+            except _Unreadable as exc:
+                self.add("$", "invalid_json", str(exc), "a JSON object",
+                         printable(str(spec, "utf-8", "replace") if isinstance(spec, bytes)
+                                   else spec)[:80],
+                         "return only the JSON object, without prose or code fences", raw=True)
+                return None, None
+        else:
+            try:
+                check_depth(spec, "the task spec", _Unreadable)
+            except _Unreadable as exc:
+                self.add("$", "schema", str(exc), "a JSON object a few levels deep",
+                         type(spec).__name__, "return one flat JSON object", raw=True)
                 return None, None
         if not isinstance(spec, Mapping):
             self.add("$", "schema", "the task spec must be a JSON object",
@@ -220,6 +232,8 @@ class _Checker:
         if isinstance(q, UnitProblem):
             self.add(path, "bad_value", q.message, q.expected, value, q.hint)
             return None
+        if not self._plausible(path, value, q, dimension):
+            return None
         if nonneg and q < 0:
             if dimension == "duration":
                 self.add(path, "negative_time", "times are measured forward from the start and "
@@ -231,10 +245,31 @@ class _Checker:
             return None
         return q
 
+    def _plausible(self, path: str, value: Any, q: float, dimension: str) -> bool:
+        """False (and an issue) for a quantity the platform cannot mean: a time past the
+        episode length, a length longer than the workspace diagonal, a speed no arm reaches."""
+        p = self.scene.platform
+        if dimension == "duration":
+            limit, unit, why = p.max_episode_s, "s", "the platform's episode length"
+        elif dimension == "speed":
+            limit, unit, why = MAX_SPEED_M_S, "m/s", "faster than any tabletop arm"
+        else:
+            limit = math.dist(p.workspace_lo, p.workspace_hi)
+            unit, why = "m", "the workspace diagonal: no distance on this table is longer"
+        if abs(q) <= limit:
+            return True
+        self.add(path, "implausible_value", f"{q:.6g} {unit} is beyond {why} ({limit:.3g} {unit})",
+                 f"a {dimension} of at most {limit:.3g} {unit}", value,
+                 "check the unit and the number; times are seconds from the task (or subtask) "
+                 "start, lengths metres")
+        return False
+
     def _vector(self, path: str, value: Any, *, point: bool) -> tuple[float, float, float] | None:
         v = vector(value)
         if isinstance(v, UnitProblem):
             self.add(path, "bad_value", v.message, v.expected, value, v.hint)
+            return None
+        if not point and not all(self._plausible(path, value, x, "length") for x in v):
             return None
         if point and not self.scene.platform.contains(v):
             self._outside(path, v, value)
@@ -431,6 +466,12 @@ class _Checker:
                          f"time window ends at {values['end']:g} s, not after its start "
                          f"{values['start']:g} s", f"end > start = {values['start']:g} s",
                          c.end, "write the earlier time as start and the later as end")
+            elif _steps_apart(values["start"], values["end"], self.scene.platform.dt) == 0:
+                self.add(f"{path}.end", "window_below_resolution",
+                         f"time window {values['start']:g}..{values['end']:g} s is shorter than "
+                         f"the control period dt = {self.scene.platform.dt:g} s: both ends fall "
+                         "on the same step", f"a window at least {self.scene.platform.dt:g} s long",
+                         c.end, "widen the window to at least one control period")
         if c.kind == "speed_limit" and values.get("max_speed") == 0:
             self.add(f"{path}.max_speed", "bad_value", "a speed limit of 0 forbids all motion",
                      "a speed > 0", c.max_speed, "use a positive speed, or the wait skill")
@@ -505,6 +546,10 @@ _TYPE_TEXT = {
     "duration": "a number in s or a string such as \"5 s\"",
     "speed": "a number in m/s or a string such as \"10 cm/s\"",
 }
+
+
+def _steps_apart(a: float, b: float, dt: float) -> int:
+    return round(b / dt) - round(a / dt)
 
 
 def _fmt(point: tuple[float, ...]) -> str:

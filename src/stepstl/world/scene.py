@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -24,6 +25,7 @@ from typing import Any
 import yaml
 
 from stepstl.errors import SceneError, UnknownEntityError, one_of
+from stepstl.textio import loads_json, loads_yaml, read_text
 
 #: The coordinate convention, as one sentence for prompts and file headers.
 COORDINATES = (
@@ -61,19 +63,48 @@ SHAPES = {
 }
 
 
+#: Plausibility limits of a tabletop scene (what the platform can mean, not style): beyond
+#: them a value is a typo or a unit slip (100 m for 100 mm, dt in ms written as s), and
+#: accepting it would plan and report "clean" for a scene no robot has. Messages quote them.
+MAX_COORDINATE_M = 10.0     #: |x|, |y|, |z| of any position or workspace corner
+MAX_DT_S = 0.5              #: control period; coarser than this every window collapses to 0-1 steps
+MAX_SPEED_M_S = 10.0        #: end-effector speed limit
+MAX_TOOL_M = 1.0            #: gripper footprint radius, opening, finger depth
+MAX_EPISODE_S = 3600.0      #: largest ``Platform.max_episode_s``
+
+
 def _number(value: object, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(f"{where} must be a number, got {type(value).__name__} {value!r}")
-    out = float(value)
+        raise SceneError(f"{where} must be a number, got {type(value).__name__} {_short(value)}")
+    try:
+        out = float(value)
+    except OverflowError:
+        out = math.inf
     if not math.isfinite(out):
-        raise SceneError(f"{where} must be a finite number, got {value!r}")
+        raise SceneError(f"{where} must be a finite number, got {_short(value)}")
     return out
+
+
+def _short(value: object, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a 5000-digit number stays readable)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond Python's str() digit limit
+        return f"<an integer of more than {sys.get_int_max_str_digits()} digits>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _bounded(value: float, where: str, hi: float, unit: str, why: str) -> float:
+    if abs(value) > hi:
+        raise SceneError(f"{where} is {value:g} {unit}, beyond the plausible limit {hi:g} {unit} "
+                         f"({why}); check the unit (metres and seconds)")
+    return value
 
 
 def _vector(value: object, n: int, where: str) -> tuple[float, ...]:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != n:  # type: ignore[arg-type]
         raise SceneError(
-            f"{where} must be a list of {n} numbers, got {value!r}; write e.g. "
+            f"{where} must be a list of {n} numbers, got {_short(value)}; write e.g. "
             f"{[0.0] * n}"
         )
     return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(value))  # type: ignore[union-attr]
@@ -232,6 +263,8 @@ class Platform:
         gripper_max_width: gripper opening when fully open, metres.
         finger_depth: how far the fingertips reach below the tool point, metres (what must
             clear a rim the gripper passes over, when it is lower than a held object's bottom).
+        max_episode_s: longest task the platform runs, seconds: every time in a task spec
+            (windows, deadlines, holds) must lie within it (at most ``MAX_EPISODE_S``).
     """
 
     workspace_lo: tuple[float, float, float]
@@ -243,6 +276,7 @@ class Platform:
     ee_radius: float = 0.02
     gripper_max_width: float = 0.08
     finger_depth: float = 0.0
+    max_episode_s: float = 600.0
 
     def __post_init__(self) -> None:
         lo = _vector(self.workspace_lo, 3, "platform workspace_lo")
@@ -256,7 +290,7 @@ class Platform:
         object.__setattr__(self, "workspace_hi", hi)
         object.__setattr__(self, "table_height", _number(self.table_height, "table_height"))
         object.__setattr__(self, "home", _vector(self.home, 3, "platform home"))
-        for attr in ("dt", "max_speed", "ee_radius", "gripper_max_width"):
+        for attr in ("dt", "max_speed", "ee_radius", "gripper_max_width", "max_episode_s"):
             value = _number(getattr(self, attr), f"platform {attr}")
             if value <= 0:
                 raise SceneError(f"platform {attr} must be positive, got {value}")
@@ -265,11 +299,31 @@ class Platform:
         if depth < 0:
             raise SceneError(f"platform finger_depth must be >= 0, got {depth}")
         object.__setattr__(self, "finger_depth", depth)
+        for name, corner in (("workspace_lo", lo), ("workspace_hi", hi)):
+            for axis, x in zip("xyz", corner):
+                _bounded(x, f"platform {name} {axis}", MAX_COORDINATE_M, "m",
+                         "a tabletop arm reaches about a metre")
+        _bounded(self.table_height, "platform table_height", MAX_COORDINATE_M, "m",
+                 "the table is near the robot base")
+        _bounded(self.dt, "platform dt", MAX_DT_S, "s",
+                 "a coarser control period collapses every time window to a step or two")
+        _bounded(self.max_episode_s, "platform max_episode_s", MAX_EPISODE_S, "s",
+                 "longer than an unattended tabletop episode")
+        _bounded(self.max_speed, "platform max_speed", MAX_SPEED_M_S, "m/s",
+                 "faster than any tabletop arm moves")
+        for attr in ("ee_radius", "gripper_max_width", "finger_depth"):
+            _bounded(getattr(self, attr), f"platform {attr}", MAX_TOOL_M, "m",
+                     "a gripper is centimetres across")
         if not self.contains(self.home):
             raise SceneError(
                 f"platform home {list(self.home)} lies outside the workspace "
                 f"{list(lo)}..{list(hi)}"
             )
+
+    @property
+    def span(self) -> float:
+        """Largest side of the workspace box, metres (the size limit of one object)."""
+        return max(b - a for a, b in zip(self.workspace_lo, self.workspace_hi))
 
     def contains(self, point: tuple[float, ...], tol: float = 0.0) -> bool:
         """True when ``point`` (x, y, z) lies in the workspace box (widened by ``tol``)."""
@@ -300,6 +354,8 @@ class Scene:
             index[ent.name] = i
         if not isinstance(self.platform, Platform):
             raise SceneError(f"scene platform must be a Platform, got {type(self.platform).__name__}")
+        for ent in entities:
+            _plausible(ent, self.platform)
         object.__setattr__(self, "entities", entities)
         object.__setattr__(self, "_index", index)
 
@@ -399,6 +455,7 @@ class Scene:
                 "ee_radius": p.ee_radius,
                 "gripper_max_width": p.gripper_max_width,
                 "finger_depth": p.finger_depth,
+                "max_episode_s": p.max_episode_s,
             },
             "entities": [
                 {
@@ -427,7 +484,8 @@ class Scene:
         plat = _keys(
             top["platform"], "platform",
             required=("workspace_lo", "workspace_hi", "table_height", "dt"),
-            optional=("home", "max_speed", "ee_radius", "gripper_max_width", "finger_depth"),
+            optional=("home", "max_speed", "ee_radius", "gripper_max_width", "finger_depth",
+                      "max_episode_s"),
         )
         platform = Platform(**plat)
         raw = top["entities"]
@@ -456,16 +514,13 @@ class Scene:
     def load(cls, path: str | Path) -> Scene:
         """Read a scene from ``.yaml``/``.yml`` or ``.json``."""
         path = Path(path)
+        what = f"scene file {str(path)!r}"
+        text = read_text(path, what, SceneError)
+        data = (loads_json if path.suffix == ".json" else loads_yaml)(text, what, SceneError)
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise SceneError(f"cannot read scene file {str(path)!r}: {exc.strerror}") from None
-        try:
-            data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-        except (json.JSONDecodeError, yaml.YAMLError) as exc:
-            raise SceneError(f"scene file {str(path)!r} is not valid "
-                             f"{'JSON' if path.suffix == '.json' else 'YAML'}: {exc}") from None
-        return cls.from_dict(data)
+            return cls.from_dict(data)
+        except SceneError as exc:
+            raise SceneError(f"{what}: {exc}") from None
 
     def save(self, path: str | Path) -> None:
         """Write the scene as YAML (``.yaml``/``.yml``) or JSON (``.json``)."""
@@ -481,6 +536,29 @@ class Scene:
                 f"scene file must end in .yaml, .yml or .json, got {str(path)!r}"
             )
         path.write_text(text, encoding="utf-8")
+
+
+def _plausible(ent: Entity, platform: Platform) -> None:
+    """Raise :class:`SceneError` for an entity no tabletop holds: bigger than the workspace,
+    or placed more than a workspace span away from it (a unit slip, not a layout)."""
+    g = ent.geometry
+    extent = max(2.0 * g.radius, g.height)
+    span = platform.span
+    if extent > span:
+        raise SceneError(
+            f"entity {ent.name!r} is {extent:.3g} m across ({g.shape} size {list(g.size)}), "
+            f"larger than the whole workspace ({span:.3g} m); sizes are half-extents in metres "
+            "(a 4 cm cube is [0.02, 0.02, 0.02])"
+        )
+    lo = [a - span for a in platform.workspace_lo]
+    hi = [b + span for b in platform.workspace_hi]
+    lo[2] = platform.table_height - span
+    if not all(a <= p <= b for p, a, b in zip(ent.position, lo, hi)):
+        raise SceneError(
+            f"entity {ent.name!r} at {_fmt(ent.position)} m is more than {span:.3g} m (one "
+            f"workspace span) outside the workspace {_fmt(platform.workspace_lo)}.."
+            f"{_fmt(platform.workspace_hi)}; positions are metres"
+        )
 
 
 def _fmt(v: tuple[float, ...]) -> str:
