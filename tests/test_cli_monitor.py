@@ -26,7 +26,7 @@ def test_monitor_reports_robustness_verdict_and_violations(wave, capsys):
 
 
 def test_monitor_json(wave, capsys):
-    code = main(["monitor", "F[0,0.5](y < 0.9) & G[0,2](x > -1)", str(wave), "--json"])
+    code = main(["monitor", "F[0,0.5](y < 0.9) & G[0,2](x > -1)", str(wave), "--json", "--online"])
     report = json.loads(capsys.readouterr().out)
     assert code == 0
     assert report["dt"] == 0.05  # taken from the time column

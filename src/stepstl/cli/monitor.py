@@ -23,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="evaluate an STL formula on a recorded trace (CSV or JSON)",
         description=(
             "Evaluate FORMULA on TRACE: robustness at the anchor step, the verdict, the step at "
-            "which an online monitor decides it, and the steps where the formula is violated. "
-            "Exit status: 0 satisfied, 1 violated or undecided, 2 bad input."
+            "which an online monitor decides it (with --online), and the steps where the "
+            "formula is violated. Exit status: 0 satisfied, 1 violated or undecided, 2 bad "
+            "input (one line; a formula syntax error adds a caret excerpt and a hint)."
         ),
         epilog=(
             "examples:\n"
@@ -32,7 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "  stepstl monitor \"F[0,10](y - x > 0.5)\" trace.json --json\n"
             "TRACE is a CSV file with a header row of signal names (a column named 't' or "
             "'time' holds time stamps and gives dt when --dt is absent), or a JSON object "
-            "mapping signal names to lists of numbers; '-' reads CSV from standard input."
+            "mapping signal names to lists of numbers; '-' reads CSV from standard input. "
+            "UTF-8 (with or without a byte-order mark) or UTF-16 with a byte-order mark. "
+            "Without a time column or --dt, a formula with time bounds needs --steps."
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -47,6 +50,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--threshold", type=float, default=0.0,
         help="violated when robustness is below this (default 0)",
     )
+    p.add_argument(
+        "--steps", action="store_true",
+        help="interval bounds in FORMULA are sample counts (needed when the trace has no time "
+             "column and --dt is absent, so that steps are never mistaken for seconds)",
+    )
+    p.add_argument(
+        "--online", action="store_true",
+        help="also run the online monitor step by step and report the step at which it "
+             "decides the verdict (the offline evaluation alone is O(N))",
+    )
     p.add_argument("--json", action="store_true", help="print machine-readable JSON")
     p.set_defaults(func=run)
 
@@ -54,25 +67,32 @@ def register(sub: argparse._SubParsersAction) -> None:
 def read_trace(path: str) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     """Read a trace file: CSV (header row) or JSON (object of lists).
 
+    The file may be UTF-8 (with or without the byte-order mark spreadsheets write) or UTF-16
+    with a byte-order mark; anything else is a :class:`TraceError` naming the file.
+
     Returns:
-        ``(signals, times)`` where ``times`` is the time column if the CSV has one.
+        ``(signals, times)`` where ``times`` is the time column if the trace has one.
     """
+    from stepstl.textio import decode, read_text
+
     if path == "-":
-        return _read_csv(sys.stdin.read(), "<stdin>")
+        stream = getattr(sys.stdin, "buffer", None)
+        raw = stream.read() if stream is not None else sys.stdin.read()
+        text = decode(raw, "standard input", TraceError) if isinstance(raw, bytes) else raw
+        return _read_csv(text, "<stdin>")
     file = Path(path)
     if not file.is_file():
         raise TraceError(f"trace file {path!r} does not exist; give a CSV or JSON file")
-    text = file.read_text(encoding="utf-8")
+    text = read_text(file, f"trace file {path!r}", TraceError)
     if file.suffix.lower() == ".json":
         return _read_json(text, path)
     return _read_csv(text, path)
 
 
 def _read_json(text: str, path: str) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise TraceError(f"{path}: not valid JSON ({exc}); expected {{\"x\": [0.1, 0.2]}}") from None
+    from stepstl.textio import loads_json
+
+    data = loads_json(text, path, TraceError)
     if not isinstance(data, dict) or not data:
         raise TraceError(
             f"{path}: expected a JSON object mapping signal names to lists of numbers, got "
@@ -84,19 +104,31 @@ def _read_json(text: str, path: str) -> tuple[dict[str, np.ndarray], np.ndarray 
             isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
         ):
             raise TraceError(f"{path}: signal {name!r} must be a list of numbers")
-        signals[str(name)] = np.asarray(values, dtype=float)
-    times = signals.pop("t", None)
-    if times is None:
-        times = signals.pop("time", None)
-    return signals, times
+        try:
+            signals[str(name)] = np.asarray(values, dtype=float)
+        except OverflowError:
+            raise TraceError(f"{path}: signal {name!r} holds an integer beyond the float "
+                             "range; write realistic numbers") from None
+    return signals, _time_column(signals)
+
+
+def _time_column(signals: dict[str, np.ndarray]) -> np.ndarray | None:
+    """Pop and return the time column ('t' or 'time', any case), if there is one."""
+    for name in list(signals):
+        if name.strip().lower() in TIME_COLUMNS:
+            return signals.pop(name)
+    return None
 
 
 def _read_csv(text: str, path: str) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    fast = _read_plain_csv(text)
+    if fast is not None:
+        return fast
     rows = list(csv.reader(io.StringIO(text)))
     rows = [r for r in rows if r and any(cell.strip() for cell in r)]
     if not rows:
         raise TraceError(f"{path}: the file is empty; expected a header row of signal names")
-    header = [h.strip() for h in rows[0]]
+    header = [h.strip().removeprefix("\ufeff").strip() for h in rows[0]]
     if len(set(header)) != len(header) or not all(header):
         raise TraceError(f"{path}: the header row must hold distinct, non-empty names: {header}")
     columns: list[list[float]] = [[] for _ in header]
@@ -115,12 +147,33 @@ def _read_csv(text: str, path: str) -> tuple[dict[str, np.ndarray], np.ndarray |
                     "number"
                 ) from None
     signals = {h: np.asarray(c, dtype=float) for h, c in zip(header, columns)}
-    times = None
-    for name in TIME_COLUMNS:
-        if name in signals:
-            times = signals.pop(name)
-            break
-    return signals, times
+    return signals, _time_column(signals)
+
+
+def _read_plain_csv(text: str) -> tuple[dict[str, np.ndarray], np.ndarray | None] | None:
+    """Fast path for the common CSV (no quotes, same number of cells on every row, every cell a
+    number): one vectorized conversion instead of a Python loop over cells, so a million rows
+    read in well under a second. None when anything is unusual: the careful reader then finds
+    the first bad line and says what is wrong with it."""
+    if '"' in text:
+        return None
+    lines = [line for line in text.splitlines() if line.strip(" \t,")]
+    if len(lines) < 2:
+        return None
+    header = [h.strip().removeprefix("\ufeff").strip() for h in lines[0].split(",")]
+    if len(set(header)) != len(header) or not all(header):
+        return None
+    body = lines[1:]
+    commas = len(header) - 1
+    if any(line.count(",") != commas for line in body):
+        return None
+    try:
+        values = np.array(",".join(body).split(","), dtype=float)
+    except ValueError:
+        return None
+    columns = values.reshape(len(body), len(header)).T
+    signals = {h: np.ascontiguousarray(c) for h, c in zip(header, columns)}
+    return signals, _time_column(signals)
 
 
 def _dt_from_times(times: np.ndarray) -> float:
@@ -163,17 +216,30 @@ def run(args: argparse.Namespace) -> int:
     from stepstl.stl.monitor import Monitor, Status
     from stepstl.stl.robustness import robustness_signal
 
+    if args.dt is not None and not (math.isfinite(args.dt) and args.dt > 0):
+        raise TraceError(f"--dt must be a positive number of seconds, got {args.dt:g}")
+    if not math.isfinite(args.threshold):
+        raise TraceError(f"--threshold must be a finite number, got {args.threshold:g}")
+    if args.steps and args.dt is not None:
+        raise TraceError("--steps and --dt contradict each other: bounds are either sample "
+                         "counts (--steps) or seconds (--dt); give one")
     signals, times = read_trace(args.trace)
     dt = args.dt
-    if dt is None and times is not None:
+    if dt is None and times is not None and not args.steps:
         dt = _dt_from_times(times)
     phi = parse(args.formula, dt=dt)
-    rho = robustness_signal(phi, signals)
+    hrz = horizon(phi)
+    rho = robustness_signal(phi, signals)  # offline, O(N) whatever the window width
+    if dt is None and not args.steps and hrz > 0:
+        raise TraceError(
+            f"the formula has time bounds but {args.trace!r} gives no sample period (no 't' or "
+            "'time' column); pass --dt SECONDS if the bounds are seconds, or --steps if they "
+            "count samples"
+        )
     n = rho.shape[-1]
     if not 0 <= args.t < n:
         raise TraceError(f"--t {args.t} is outside the trace, which has steps 0..{n - 1}")
     value = float(rho[args.t])
-    hrz = horizon(phi)
     violated = _ranges(np.flatnonzero(rho < args.threshold))
     status = (
         Status.VIOLATED if value < args.threshold
@@ -181,7 +247,8 @@ def run(args: argparse.Namespace) -> int:
     )
     decided = None
     covered = math.isinf(hrz) or args.t + hrz < n
-    if not math.isinf(hrz):
+    if args.online and not math.isinf(hrz):
+        # Step verdicts were asked for: feed the samples of rho(t)'s window one at a time.
         monitor = Monitor(phi, threshold=args.threshold)
         names = sorted(phi.signals())
         for k in range(args.t, min(n, args.t + int(hrz) + 1)):
