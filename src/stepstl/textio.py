@@ -208,7 +208,7 @@ def printable(text: str) -> str:
 #: (``sk-...``, ``hf_...``). Redacted wherever text leaves the process.
 _TOKEN = re.compile(
     r"(?i)(\bbearer\s+)[A-Za-z0-9._~+/=-]{8,}"
-    r"|\b(?:sk|pk|rk|hf|gsk|xai|key)[-_][A-Za-z0-9_-]{16,}"
+    r"|\b(?:sk|hf|gsk|xai|ghp|glpat)[-_](?=[A-Za-z_-]*\d)[A-Za-z0-9_-]{16,}"
 )
 REDACTED = "[redacted]"
 

@@ -7,6 +7,7 @@ request it received (path, headers, JSON body). Scripted replies:
 - ``reply("...")``: HTTP 200 with a chat completion whose message content is the text;
 - ``status(429, retry_after="0")``, ``status(500)``: an error with an OpenAI-style error body;
 - ``hang(seconds)``: wait that long before answering (past the client's timeout);
+- ``trickle("...", every_s)``: HTTP 200 whose body arrives one byte at a time;
 - ``raw(b"...")``: HTTP 200 with an arbitrary body (e.g. not JSON at all).
 
 When the queue is empty the server answers HTTP 500 "no scripted reply left", so a test that
@@ -33,6 +34,7 @@ class Scripted:
     headers: dict[str, str] = field(default_factory=dict)
     delay_s: float = 0.0
     finish_reason: str = "stop"
+    trickle_s: float = 0.0  # pause between the body's bytes (a server that never stalls a read)
 
 
 def reply(content: str | dict | list, **kw: Any) -> Scripted:
@@ -49,6 +51,11 @@ def status(code: int, *, retry_after: str | None = None, message: str = "scripte
 
 def hang(seconds: float, then: str = "{}") -> Scripted:
     return Scripted(content=then, delay_s=seconds)
+
+
+def trickle(content: str, every_s: float) -> Scripted:
+    """HTTP 200 with ``content``, its body sent one byte per ``every_s`` seconds."""
+    return Scripted(content=content, trickle_s=every_s)
 
 
 def raw(body: bytes) -> Scripted:
@@ -133,7 +140,14 @@ class ChatServer:
                         self.send_header(k, v)
                     self.send_header("Content-Length", str(len(payload)))
                     self.end_headers()
-                    self.wfile.write(payload)
+                    if item.trickle_s:
+                        for i in range(len(payload)):
+                            if server._stop.wait(item.trickle_s):
+                                return
+                            self.wfile.write(payload[i:i + 1])
+                            self.wfile.flush()
+                    else:
+                        self.wfile.write(payload)
                 except (BrokenPipeError, ConnectionResetError):  # the client gave up (timeout)
                     pass
 

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from stepstl.errors import LLMError, one_of
+from stepstl.textio import loads_json, read_text, redact
 
 log = logging.getLogger(__name__)
 
@@ -80,6 +81,19 @@ def request_payload(
     }
 
 
+def _redacted(payload: Mapping[str, Any]) -> dict[str, Any]:
+    """``payload`` with token-shaped text redacted from every string in it."""
+    def walk(value: Any) -> Any:
+        if isinstance(value, str):
+            return redact(value)
+        if isinstance(value, Mapping):
+            return {k: walk(v) for k, v in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [walk(v) for v in value]
+        return value
+    return walk(dict(payload))
+
+
 def request_key(payload: Mapping[str, Any]) -> str:
     """SHA-256 hex digest of the canonical JSON of ``payload``."""
     text = json.dumps(payload, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
@@ -126,11 +140,11 @@ class ChatCache:
         return self._read(path)["reply"]
 
     def _read(self, path: Path) -> dict[str, Any]:
-        try:
-            entry = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise LLMError(f"cache entry {str(path)!r} cannot be read ({exc}); delete it and "
-                           "record again") from None
+        def error(message: str) -> LLMError:
+            return LLMError(f"{message}; delete the file and record again")
+
+        what = f"cache entry {str(path)!r}"
+        entry = loads_json(read_text(path, what, error), what, error)
         if not isinstance(entry, dict) or not isinstance(entry.get("reply"), str):
             raise LLMError(f"cache entry {str(path)!r} has no 'reply' string; delete it and "
                            "record again")
@@ -157,14 +171,25 @@ class ChatCache:
                     "file, record into another directory, or pass ChatCache(..., overwrite=True)"
                 )
             log.info("overwriting cache entry %s with a different reply", path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        entry = {"format": _FORMAT, "key": key, "request": dict(payload), "reply": reply}
-        fd, tmp = tempfile.mkstemp(prefix=f".{key[:16]}.", suffix=".tmp", dir=path.parent)
+        # Bearer-token-shaped text in the request or the reply never reaches the disk (the
+        # planner also removes its configured key before a reply gets here).
+        entry = {"format": _FORMAT, "key": key, "request": _redacted(payload),
+                 "reply": redact(reply)}
         try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{key[:16]}.", suffix=".tmp", dir=path.parent)
+        except OSError as exc:
+            raise LLMError(f"cannot write cache entry {str(path)!r}: {exc.strerror or exc}; "
+                           "check that the cache folder is a writable directory") from None
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8", errors="backslashreplace") as fh:
                 json.dump(entry, fh, indent=1, sort_keys=True, ensure_ascii=False)
                 fh.write("\n")
             os.replace(tmp, path)
+        except OSError as exc:
+            Path(tmp).unlink(missing_ok=True)
+            raise LLMError(f"cannot write cache entry {str(path)!r}: {exc.strerror or exc}; "
+                           "check the free space and permissions of the cache folder") from None
         except BaseException:
             Path(tmp).unlink(missing_ok=True)
             raise

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal, Protocol, runtime_checkable
 
 from stepstl.errors import LLMError, one_of, require_package
+from stepstl.textio import redact
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +49,8 @@ class LLMConfig:
             servers. Never shown in reprs, logs, caches or errors.
         temperature: sampling temperature (0: as deterministic as the server allows).
         seed: sampling seed, sent when given (servers that support it are then reproducible).
-        timeout_s: seconds to wait for one HTTP response.
+        timeout_s: seconds one HTTP attempt may take in all (connecting, waiting and reading
+            the body: a server that trickles bytes is cut off too); each retry gets its own.
         max_retries: retries of one request on connection errors, timeouts, 408/409/429 and
             5xx, with exponential backoff that honours ``Retry-After`` (the ``openai`` client's).
         max_rounds: planning rounds in total, the first answer included: a reply that fails
@@ -188,6 +190,7 @@ class OpenAIChatClient:
                 api_key=self.config.api_key,
                 timeout=self.config.timeout_s,
                 max_retries=self.config.max_retries,
+                http_client=_deadline_http_client(openai, self.config.timeout_s),
             )
         return self._client
 
@@ -236,7 +239,16 @@ class OpenAIChatClient:
             refusal = getattr(choice.message, "refusal", None)
             content = ""
             if refusal:
-                log.debug("the model refused: %s", refusal)
+                log.debug("the model refused: %s", self._scrub(str(refusal))[:300])
+        elif not isinstance(content, str):
+            # Some servers send the JSON object itself instead of its text; its text then goes
+            # through the same parsing and validation (a number or list is refused there and
+            # goes back to the model).
+            log.debug("the reply's content is a %s, not a string", type(content).__name__)
+            try:
+                content = json.dumps(content)
+            except (TypeError, ValueError, RecursionError):
+                content = repr(content)[:10_000]
         if getattr(choice, "finish_reason", None) == "length":
             log.debug("the reply was cut off at the token limit")
         return content
@@ -280,5 +292,55 @@ class OpenAIChatClient:
         return LLMError(msg)
 
     def _scrub(self, text: str) -> str:
-        key = self.config.api_key
-        return text.replace(key, "***") if key and len(key) >= 4 else text
+        return redact(text, (self.config.api_key or "",))
+
+
+def _deadline_http_client(openai: Any, seconds: float) -> Any:
+    """The SDK's default HTTP client, with a total deadline of ``seconds`` per attempt.
+
+    The SDK's ``timeout`` bounds each read, so a server that trickles a byte now and then
+    could hold one request for ever; this transport also stops an attempt (as a read timeout,
+    which the SDK retries like any other) once ``seconds`` have passed since it was sent,
+    checked between the body's chunks. ``None`` (the SDK's own client) if the SDK's HTTP
+    library does not look like httpx.
+    """
+    import importlib
+    import time
+
+    default = getattr(openai, "DefaultHttpxClient", None)
+    base = next((c for c in getattr(default, "__mro__", ())[1:] if c.__name__ == "Client"), None)
+    if base is None:
+        return None
+    http = importlib.import_module(base.__module__.split(".")[0])
+    if not all(hasattr(http, n) for n in ("HTTPTransport", "BaseTransport", "SyncByteStream",
+                                          "ReadTimeout")):
+        return None
+
+    class DeadlineStream(http.SyncByteStream):
+        def __init__(self, inner: Any, deadline: float, request: Any) -> None:
+            self.inner, self.deadline, self.request = inner, deadline, request
+
+        def __iter__(self):
+            for chunk in self.inner:
+                if time.monotonic() > self.deadline:
+                    raise http.ReadTimeout(f"the response took longer than {seconds:g} s in "
+                                           "total", request=self.request)
+                yield chunk
+
+        def close(self) -> None:
+            self.inner.close()
+
+    class DeadlineTransport(http.BaseTransport):
+        def __init__(self) -> None:
+            self.inner = http.HTTPTransport()
+
+        def handle_request(self, request: Any) -> Any:
+            deadline = time.monotonic() + seconds
+            response = self.inner.handle_request(request)
+            response.stream = DeadlineStream(response.stream, deadline, request)
+            return response
+
+        def close(self) -> None:
+            self.inner.close()
+
+    return default(transport=DeadlineTransport())

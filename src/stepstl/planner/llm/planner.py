@@ -34,6 +34,7 @@ from stepstl.planner.llm.prompt import (
     user_prompt,
 )
 from stepstl.spec import Issue, TaskSpec, format_issues, validate
+from stepstl.textio import redact
 
 log = logging.getLogger(__name__)
 
@@ -159,9 +160,19 @@ class LLMPlanner:
         payload = request_payload(model=cfg.model, messages=messages,
                                   response_format=response_format,
                                   temperature=cfg.temperature, seed=cfg.seed)
-        return self.cache.fetch(
-            payload, lambda: self.client.complete(messages, response_format=response_format)
+        reply, hit = self.cache.fetch(
+            payload, lambda: self.redact(self.client.complete(messages,
+                                                              response_format=response_format))
         )
+        # Also redacted on the way out of the cache: an entry recorded before redaction
+        # existed must not bring a key back into the exchange.
+        return self.redact(reply), hit
+
+    def redact(self, text: Any) -> Any:
+        """``text`` without the configured API key or anything shaped like a bearer token
+        (a reply that echoes the key must not carry it into issues, transcripts, errors or
+        the cache). Non-text values pass unchanged."""
+        return redact(text, (self.config.api_key or "",)) if isinstance(text, str) else text
 
     def converse(self, messages: list[dict[str, Any]], response_format: Mapping[str, Any] | None,
                  check: Callable[[str], tuple[Any, list[Issue]]], *, what: str,
@@ -201,12 +212,12 @@ class LLMPlanner:
                 {"role": "user", "content": repair_prompt(issues, round=index,
                                                           max_rounds=max_rounds)},
             ]
-        raise PlannerError(
+        raise PlannerError(self.redact(
             f"the LLM planner (model {self.config.model!r}) gave no valid {what} in "
             f"{max_rounds} round{'s' if max_rounds != 1 else ''}; the last reply had these "
             f"issues:\n{format_issues(issues)}\nhint: raise max_rounds, use a stronger model, "
             "or inspect the exchange's transcript() (planner.last_exchange)"
-        )
+        ))
 
     # --- planning -------------------------------------------------------------------------
     def messages(self, request: PlanRequest) -> list[dict[str, Any]]:

@@ -234,7 +234,17 @@ def strip_fences(text: str) -> str:
 
 
 def parse_json_reply(text: str) -> tuple[Any, Issue | None]:
-    """``(value, None)`` for a JSON reply, or ``(None, issue)`` saying why it is not JSON."""
+    """``(value, None)`` for a JSON reply, or ``(None, issue)`` saying why it is not JSON.
+
+    Nesting deeper than :data:`stepstl.textio.MAX_DEPTH`, integers of hundreds of digits and
+    numbers beyond the float range are issues too (sent back to the model), never crashes.
+    """
+    from stepstl.textio import loads_json
+
+    if not isinstance(text, str):
+        return None, Issue("$", "invalid_json", f"the reply's content is a {type(text).__name__}, "
+                           "not text", "one JSON object as text", type(text).__name__,
+                           "return the task specification as one JSON object")
     body = strip_fences(text)
     if not body:
         return None, Issue("$", "invalid_json", "the reply is empty", "one JSON object",
@@ -249,3 +259,15 @@ def parse_json_reply(text: str) -> tuple[Any, Issue | None]:
             "one JSON object", json.dumps(excerpt),
             "return only the JSON object, without prose, comments or trailing commas",
         )
+    except (RecursionError, ValueError):
+        pass  # too deep or a huge integer: the careful reader below says which
+    try:
+        return loads_json(body, "the reply", _Unusable), None
+    except _Unusable as exc:
+        return None, Issue("$", "invalid_json", str(exc), "one flat JSON object with realistic "
+                           "numbers", body[:80], "return the task specification as one JSON "
+                           "object, a few levels deep, with numbers such as 0.08 or 5")
+
+
+class _Unusable(ValueError):
+    pass
