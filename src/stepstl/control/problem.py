@@ -31,7 +31,7 @@ import numpy as np
 
 from stepstl.control.dynamics import Dynamics
 from stepstl.errors import ControlError, require_package
-from stepstl.stl.ast import And, Formula, horizon
+from stepstl.stl.ast import And, Always, Eventually, Formula, Implies, Not, Or, Until, horizon
 from stepstl.stl.robustness import robustness
 from stepstl.stl.smooth import METHODS, smooth_robustness
 
@@ -180,6 +180,14 @@ class Problem:
         self.past_np = {k: np.asarray(past[k], dtype=np.float64) for k in self.names} if past else {}
         self.P = next(iter(self.past_np.values())).shape[-1] if self.past_np else 0
         self.past_t = {k: torch.as_tensor(v, dtype=dtype) for k, v in self.past_np.items()}
+        if cost.hold_terminal:
+            # Memory and time follow the scored trace's length: bound it by the past plus the
+            # MPC horizon, not by the task's windows (a 200 s window is 10 000 steps at dt 0.02,
+            # and the batched exact scoring of a few hundred plans over it took gigabytes).
+            # The trace is constant from sample P + H on, so the robustness is unchanged.
+            formula = clip_windows(formula, self.P + self.H)
+            self.formula = formula
+            self.conjuncts = formula.args if isinstance(formula, And) else (formula,)
         hrz = horizon_of(formula)
         length = self.P + self.H + 1
         self.length = max(length, hrz + 1) if cost.hold_terminal and math.isfinite(hrz) else length
@@ -282,6 +290,50 @@ class Problem:
         """``count`` action sequences drawn uniformly from the box, ``(count, H, m)``."""
         u = torch.rand((count, self.H, self.dynamics.action_dim), generator=generator, dtype=self.dtype)
         return self.low + (self.high - self.low) * u
+
+
+def clip_windows(phi: Formula, last: int) -> Formula:
+    """``phi`` with every finite interval bound above ``last`` lowered to ``last``.
+
+    On a trace that is constant from sample ``last`` on (the held terminal sample of the
+    prediction), the robustness at 0 is unchanged: every node's robustness signal is constant
+    from ``last`` on, so a window ``[t+a, t+b]`` with ``b > last`` sees the same values as
+    ``[t+min(a, last), t+last]`` (both reach into the constant part, or both lie in it). The
+    clipped formula's horizon is at most (nesting depth) x ``last``, so the trace to score is
+    as long as the past plus the MPC horizon whatever the task's windows. Unbounded windows
+    are left alone (their trace is cut at its end either way); returns ``phi`` itself when
+    nothing changes.
+    """
+    if last < 0 or not math.isfinite(horizon(phi)) or horizon(phi) <= last:
+        return phi
+
+    def go(node: Formula) -> Formula:
+        match node:
+            case Eventually(arg, lo, hi) | Always(arg, lo, hi):
+                new = go(arg)
+                lo2, hi2 = min(lo, last), min(hi, last)
+                if new is arg and (lo2, hi2) == (lo, hi):
+                    return node
+                return type(node)(new, lo2, hi2)
+            case Until(left, right, lo, hi):
+                a, b = go(left), go(right)
+                lo2, hi2 = min(lo, last), min(hi, last)
+                if a is left and b is right and (lo2, hi2) == (lo, hi):
+                    return node
+                return Until(a, b, lo2, hi2)
+            case Not(arg):
+                new = go(arg)
+                return node if new is arg else Not(new)
+            case And(args) | Or(args):
+                new = tuple(go(x) for x in args)
+                return node if all(x is y for x, y in zip(new, args)) else type(node)(new)
+            case Implies(left, right):
+                a, b = go(left), go(right)
+                return node if a is left and b is right else Implies(a, b)
+            case _:
+                return node
+
+    return go(phi)
 
 
 def horizon_of(formula: Formula) -> float:
