@@ -241,7 +241,7 @@ def mutate_tree(tree: Any, rng: random.Random, *, absurd_if: Callable[[tuple, An
                 [1, "x", None, [1]])
             notes.append(f"add key at {_p(path)}")
         elif op < 0.80 and isinstance(node, list) and node:
-            node.append(copy.deepcopy(rng.choice(node)))
+            node.append(rng.choice(node))  # shared, not copied: it may be a planted deep nest
             notes.append(f"duplicate an item of {_p(path)}")
         elif op < 0.86:
             tree = put(tree, path, deep(rng.choice([70, 500, 3000])))
@@ -333,20 +333,21 @@ def spec_cases(rng: random.Random, count: int, tmp: Path) -> Iterator[tuple[Case
             ["check", str(path)], None
 
 
-def _write_json(path: Path, tree: Any) -> None:
-    import sys as _sys
-
-    limit = _sys.getrecursionlimit()
-    _sys.setrecursionlimit(max(limit, 20000))
+def _dumps(tree: Any) -> str:
+    """JSON text of any tree the mutators build (deep nests, ints of thousands of digits)."""
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(limit, 20000))
+    digits = sys.get_int_max_str_digits()
+    sys.set_int_max_str_digits(0)
     try:
-        text = json.dumps(tree)
-    except ValueError:  # an int beyond the str digit limit: write its digits by hand
-        _sys.set_int_max_str_digits(0)
-        text = json.dumps(tree)
-        _sys.set_int_max_str_digits(4300)
+        return json.dumps(tree)
     finally:
-        _sys.setrecursionlimit(limit)
-    path.write_text(text, encoding="utf-8", errors="surrogatepass")
+        sys.set_int_max_str_digits(digits)
+        sys.setrecursionlimit(limit)
+
+
+def _write_json(path: Path, tree: Any) -> None:
+    path.write_text(_dumps(tree), encoding="utf-8", errors="surrogatepass")
 
 
 # --- scenes -----------------------------------------------------------------------------------
@@ -538,11 +539,7 @@ def reply_bodies(rng: random.Random, count: int) -> Iterator[tuple[Case, Any]]:
                 return quantity_like(old) and (mag is None and new in ("inf s", "-inf")
                                                or mag is not None and mag >= ABSURD_SPEC)
             tree, notes, absurd = mutate_tree(good, rng, absurd_if=absurd_if, ops=rng.choice([1, 2]))
-            try:
-                text = json.dumps(tree)
-            except (ValueError, RecursionError):
-                text = str(tree)[:10000]
-            yield Case("llm", "; ".join(notes), absurd=absurd), text
+            yield Case("llm", "; ".join(notes), absurd=absurd), _dumps(tree)
 
 
 def run_llm_case(server: Any, content: Any, tmp: Path, index: int) -> Result:

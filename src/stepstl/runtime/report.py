@@ -28,6 +28,7 @@ from stepstl.compiler.plan import Plan
 from stepstl.errors import StepError, fresh_output, require_package
 from stepstl.runtime.loop import Episode
 from stepstl.runtime.records import EventKind, HistoryRecord
+from stepstl.textio import printable
 from stepstl.world.scene import Role, Scene
 
 log = logging.getLogger(__name__)
@@ -178,7 +179,7 @@ def plot_trajectory(path: str | Path, plan: Plan, scene: Scene,
         ax.set_aspect("equal")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(plan.instruction or "trajectory", fontsize=9)
+        ax.set_title(printable(plan.instruction) or "trajectory", fontsize=9)
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         fig.tight_layout()
         fig.savefig(path, dpi=dpi)
@@ -247,7 +248,7 @@ def plot_robustness(path: str | Path, records: Sequence[HistoryRecord], *,
                     seen.add(e.kind)
             ax.set_ylim(ylo, yhi)
             ax.set_ylabel("robustness (m)\nsolid: rho_hi, dashed: rho_lo", fontsize=8)
-            ax.set_title(f"subtask {idx}: {recs[0].description}", fontsize=9)
+            ax.set_title(printable(f"subtask {idx}: {recs[0].description}"), fontsize=9)
             ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         axes[-1, 0].set_xlabel("time (s)")
         fig.tight_layout()
@@ -275,7 +276,8 @@ def write_html(path: str | Path, plan: Plan, episode: Episode | None, *,
         OutputExistsError: ``path`` exists and ``overwrite`` is false.
     """
     path = fresh_output(path, overwrite=overwrite)
-    esc = html.escape
+    def esc(text: str) -> str:  # lone surrogates (undecodable argv bytes) as \udcxx escapes
+        return html.escape(printable(text))
     parts = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'>",
              f"<title>stepstl run: {esc(plan.instruction)}</title>",
              _STYLE,
