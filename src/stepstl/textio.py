@@ -60,12 +60,16 @@ def decode(data: bytes, what: str, error: ErrorFactory) -> str:
                             f"valid {encoding.upper()} (byte {exc.start + len(bom)}); save it "
                             "again as UTF-8") from None
     try:
-        return data.decode("utf-8")
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         hint = ("it looks like UTF-16 without a byte-order mark"
                 if data[1:2] == b"\x00" or data[:1] == b"\x00" else
                 f"the byte 0x{data[exc.start]:02x} at offset {exc.start} is not UTF-8")
         raise error(f"{what} is not UTF-8 text ({hint}); save it as UTF-8") from None
+    if "\x00" in text:  # valid UTF-8, but no text file holds NUL: UTF-16 without its mark
+        raise error(f"{what} holds NUL bytes (it looks like UTF-16 without a byte-order mark, "
+                    "or a binary file); save it as UTF-8 text")
+    return text
 
 
 def read_text(path: str | Path, what: str, error: ErrorFactory) -> str:
@@ -211,14 +215,18 @@ _TOKEN = re.compile(
     r"|\b(?:sk|hf|gsk|xai|ghp|glpat)[-_](?=[A-Za-z_-]*\d)[A-Za-z0-9_-]{16,}"
 )
 REDACTED = "[redacted]"
+MIN_SECRET = 8
 
 
 def redact(text: str, secrets: tuple[str, ...] | list[str] = ()) -> str:
-    """``text`` with every secret in ``secrets`` (e.g. the configured API key, when longer than
-    3 characters) and anything shaped like a bearer token or provider key replaced by
-    ``[redacted]``."""
+    """``text`` with every secret in ``secrets`` (e.g. the configured API key) and anything
+    shaped like a bearer token or provider key replaced by ``[redacted]``.
+
+    A secret shorter than :data:`MIN_SECRET` characters is a placeholder such as ``"none"``
+    (what local servers accept), not a key; hunting for it would garble ordinary words.
+    """
     for secret in secrets:
-        if secret and len(secret) > 3 and secret in text:
+        if secret and len(secret) >= MIN_SECRET and secret in text:
             text = text.replace(secret, REDACTED)
     return _TOKEN.sub(lambda m: (m.group(1) or "") + REDACTED, text)
 
