@@ -216,6 +216,7 @@ def mutate_tree(tree: Any, rng: random.Random, *, absurd_if: Callable[[tuple, An
                 ops: int) -> tuple[Any, list[str], bool]:
     """Apply ``ops`` random mutations; returns (tree, descriptions, still holds an absurd
     value where a quantity was)."""
+    original = tree
     tree = copy.deepcopy(tree)
     notes: list[str] = []
     planted: list[tuple[tuple, Any]] = []  # absurd values put in place of quantities
@@ -225,7 +226,8 @@ def mutate_tree(tree: Any, rng: random.Random, *, absurd_if: Callable[[tuple, An
         op = rng.random()
         if op < 0.55 and not isinstance(node, (dict, list)):
             value = rng.choice(HOSTILE)[0] if rng.random() < 0.8 else rng.choice(HOSTILE_TEXT)
-            if absurd_if(path, node, value):
+            # judged against what the input had there (a quantity?), not an earlier mutation
+            if _holds_path(original, path) and absurd_if(path, get(original, path), value):
                 planted.append((path, value))
             tree = put(tree, path, value)
             notes.append(f"{_p(path)} = {_short(value)}")
@@ -254,6 +256,14 @@ def mutate_tree(tree: Any, rng: random.Random, *, absurd_if: Callable[[tuple, An
             tree = put(tree, path, value)
             notes.append(f"{_p(path)} = {_short(value)} (type swap)")
     return tree, notes, any(_holds(tree, path, value) for path, value in planted)
+
+
+def _holds_path(tree: Any, path: tuple) -> bool:
+    try:
+        get(tree, path)
+        return True
+    except (KeyError, IndexError, TypeError):
+        return False
 
 
 def _holds(tree: Any, path: tuple, value: Any) -> bool:
