@@ -276,8 +276,8 @@ def write_html(path: str | Path, plan: Plan, episode: Episode | None, *,
         OutputExistsError: ``path`` exists and ``overwrite`` is false.
     """
     path = fresh_output(path, overwrite=overwrite)
-    def esc(text: str) -> str:  # lone surrogates (undecodable argv bytes) as \udcxx escapes
-        return html.escape(printable(text))
+    def esc(text: str, quote: bool = True) -> str:  # lone surrogates as \udcxx escapes
+        return html.escape(printable(text), quote=quote)
     parts = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'>",
              f"<title>stepstl run: {esc(plan.instruction)}</title>",
              _STYLE,
