@@ -35,6 +35,9 @@ def entity(data, name):
      "platform workspace_hi x is 1e\\+305 m"),
     (lambda d: d["platform"].update(max_speed=340.0), "max_speed is 340 m/s"),
     (lambda d: d["platform"].update(max_episode_s=1e9), "max_episode_s is 1e\\+09 s"),
+    # found by bench/fuzz.py: an unhashable shape was a TypeError (exit 3)
+    (lambda d: entity(d, "stove")["geometry"].update(shape=["true"]),
+     r"shape must be one of 'box', 'cylinder', 'disc', got \['true'\]"),
 ])
 def test_implausible_scenes_are_refused(edit, message):
     data = scene_dict()

@@ -144,9 +144,9 @@ class Geometry:
     size: tuple[float, ...]
 
     def __post_init__(self) -> None:
-        if self.shape not in SHAPES:
+        if not isinstance(self.shape, str) or self.shape not in SHAPES:
             raise SceneError(
-                f"geometry shape must be one of {one_of(SHAPES)}, got {self.shape!r}"
+                f"geometry shape must be one of {one_of(SHAPES)}, got {_short(self.shape)}"
             )
         meaning, n = SHAPES[self.shape]
         size = _vector(self.size, n, f"{self.shape} size {meaning}")
