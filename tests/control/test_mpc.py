@@ -234,7 +234,9 @@ def test_problem_exact_scores_past_plus_prediction_plus_hold():
     p = reach_avoid(10)
     past = {"px": np.array([1.0, 1.0]), "py": np.array([2.0, 2.0])}
     problem = Problem(p.dynamics, p.formula, p.signals, p.x0, past, 3, CostConfig())
-    assert problem.length == 11  # 2 past + 4 predicted, held to the horizon + 1
+    # 2 past + 4 predicted: the formula's windows are clipped to the held trace (the
+    # robustness below is that of the unclipped formula on the trace held to its horizon)
+    assert problem.length == 6
     plan = torch.full((1, 3, 2), 0.5, dtype=torch.float64)
     states = p.dynamics.rollout(torch.as_tensor(p.x0), plan)[0].numpy()
     held = np.concatenate([states[:, :2], np.repeat(states[-1:, :2], 5, axis=0)])
