@@ -1,0 +1,342 @@
+"""Pass 3a: one clause at a time: its verb, objects and relation (place, pick, push, stack,
+tower, sort, hover, move_to, wait, home)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from stepstl.planner import quantities as q
+from stepstl.planner.lexicon import Phrase, read_phrase
+from stepstl.planner.rules.reader import Reader
+from stepstl.planner.rules.tokens import SENTENCE_END
+from stepstl.planner.rules.tree import Choice, Clause, Relation
+from stepstl.planner.rules.words import (
+    BOUNDARY,
+    GERUNDS,
+    GRIPPER,
+    HOME,
+    KNOWN_VERBS,
+    ORDERS,
+    PARTIAL,
+    PICK_VERBS,
+    PLACE_VERBS,
+    PUSH_VERBS,
+    SORT_WORDS,
+)
+
+
+class ClauseParser(Reader):
+    """Reads clauses (see :class:`~stepstl.planner.rules.sequence.Parser` for the sequence)."""
+
+    # --- clauses ------------------------------------------------------------------------
+    def clause(self, previous: Clause | None) -> Any:
+        self.take("can you", "could you", "would you", "i want you to", "go ahead and",
+                  "make sure to", "try to", "you should", "first", "firstly", "then", "either")
+        start = self.i
+        negated = bool(self.take("do not", "never"))
+        c = self._clause(self.i, previous)
+        if c is None:
+            return None
+        if negated:
+            for alt in ([c] if isinstance(c, Clause) else [a[0] for a in c.alternatives]):
+                alt.negated = True
+                alt.start = start
+        step = c
+        if isinstance(c, Clause):
+            c.end = self.i
+            c.text = self.text(start, self.i)
+            self.clauses.append(c)
+        return step
+
+    def _clause(self, start: int, previous: Clause | None) -> Any:
+        w = self.peek()
+        if w in GERUNDS:  # "while putting the red cube ..."
+            w = self.w[self.i] = GERUNDS[w]
+        if w in ("build", "make", "form", "construct") and self.peek(1) in ("a", "the") \
+                and self.peek(2) in ("tower", "stack", "pile"):
+            self.i += 3
+            return self._tower(start, None)
+        if w == "stack":
+            self.i += 1
+            return self._stack(start)
+        if w in ("sort", "arrange", "organize", "organise", "group") or (
+            w in PLACE_VERBS and self.peek(1) in ("every", "each", "all") and self._by_colour()
+        ):
+            self.i += 1
+            return self._sort(start)
+        if w == "wait" or w == "pause" or (w in ("stay", "hold", "remain", "sit")
+                                           and self.peek(1) == "still"):
+            self.i += 2 if self.peek(1) == "still" else 1
+            self.take("for")
+            self.take("at least", "about", "around", "roughly", "exactly")
+            d = self.duration()
+            if d is None:
+                return self._fail(start)
+            return Clause("wait", "", start, value=d)
+        home = self._home(start)
+        if home is not None:
+            return home
+        if w == "hover":
+            self.i += 1
+            d = self.distance()
+            if not self.take("above", "over"):
+                return self._fail(start)
+            target = self.phrase()
+            if target is None:
+                return self._fail(start)
+            if d is None and self.take("at a height of", "at"):
+                d = self.distance()
+                if d is None:
+                    return self._fail(start, at=self.i)
+            return Clause("hover", "", start, objects=(target,), value=d)
+        if w in ("go", "move", "reach", "head", "bring") and (
+            any(self.at(f"{w} {g}") for g in GRIPPER)
+            or self.peek(1) in ("to", "toward", "towards", "above", "over")
+            or (self.peek(1) is not None and q.is_number(self.peek(1)))
+        ):
+            self.i += 1
+            self.take(*GRIPPER)
+            return self._gripper(start)
+        if w in PUSH_VERBS:
+            self.i += 1
+            objs = self.phrases(bare_colors=True)
+            rels = self.relations() if objs else []
+            if not rels:
+                return self._fail(start)
+            return self._alternatives(start, "push", objs, rels)
+        if w in PICK_VERBS or w in PLACE_VERBS:
+            self.i += 1
+            picky = w in PICK_VERBS
+            self.take("up", "down", "hold of")
+            objs = self.phrases(bare_colors=True)
+            if not objs:
+                return self._fail(start)
+            self.take("up", "down", "over")
+            rels = self.relations() or self._resync()
+            if rels:
+                return self._alternatives(start, "place", objs, rels)
+            if picky:
+                return Clause("pick", "", start, objects=tuple(objs))
+            return self._fail(start, f"'{self.text(start, self.i)}' does not say where to",
+                              at=self.i)
+        # no verb: reuse the last one ("..., then the red cube on the green cube")
+        if previous is not None and previous.kind in ("place", "push", "stack"):
+            objs = self.phrases(bare_colors=True)
+            if objs:
+                rels = self.relations()
+                if rels:
+                    kind = "push" if previous.kind == "push" else "place"
+                    return self._alternatives(start, kind, objs, rels)
+            self.i = start
+        return self._fail(start)
+
+    def _resync(self) -> list[Relation]:
+        """Skip unknown words before a relation ("put the cube hastily in the bowl")."""
+        here = self.i
+        stop = here
+        while stop < len(self.w) and self.w[stop] not in BOUNDARY:
+            stop += 1
+        for k in range(here + 1, stop):
+            self.i = k
+            rels = self.relations()
+            if rels and (self.end() or self.peek() in BOUNDARY):
+                self.unmapped.append((self.text(here, k), ""))
+                return rels
+        self.i = here
+        return []
+
+    def _home(self, start: int) -> Clause | None:
+        w = self.peek()
+        if w not in ("go", "return", "head", "come", "move", "drive", "get"):
+            return None
+        save = self.i
+        self.i += 1
+        self.take("back")
+        self.take("to", "towards")
+        self.take("the", "your", "its")
+        if self.take(*HOME):
+            return Clause("home", "", start)
+        if w == "return" and (self.end() or self.peek() in BOUNDARY):
+            self.i = save + 1
+            return Clause("home", "", start)
+        self.i = save
+        return None
+
+    def _gripper(self, start: int) -> Any:
+        save = self.i
+        self.take("to")
+        d = self.distance()
+        if self.take("above", "over"):
+            target = self.phrase()
+            if target is None:
+                return self._fail(start)
+            return Clause("hover", "", start, objects=(target,), value=d)
+        self.i = save
+        if d is not None:
+            self.take("to")
+        rels = self.relations(gripper=True)
+        if not rels:
+            target = self.phrase()
+            if target is None:
+                return self._fail(start)
+            rels = [Relation("to", (target,), None, target.text)]
+        alts = [Clause("hover" if r.kind == "above" else "move_to", "", start,
+                       objects=r.refs if r.kind == "above" else (),
+                       relation=None if r.kind == "above" else r, value=r.distance
+                       if r.kind == "above" else None) for r in rels]
+        return self._choice(start, alts, [r.text for r in rels])
+
+    def _alternatives(self, start: int, kind: str, objs: list[Phrase],
+                      rels: list[Relation]) -> Any:
+        alts = [Clause(kind, "", start, objects=tuple(objs), relation=r) for r in rels]
+        return self._choice(start, alts, [r.text for r in rels])
+
+    def _choice(self, start: int, alts: list[Clause], labels: list[str]) -> Any:
+        if len(alts) == 1:
+            return alts[0]
+        for a in alts:
+            a.end = self.i
+            a.text = self.text(start, self.i)
+            self.clauses.append(a)
+        return Choice(self.text(start, self.i), [[a] for a in alts], labels)
+
+    def _stack(self, start: int) -> Any:
+        first = self.phrase(bare_colors=True)
+        if first is None:
+            return self._fail(start)
+        pool = None
+        if first.plural or first.quantified:
+            pool = first
+            self.take("into a tower", "as a tower", "in a tower")
+            if any(self.at(o) for o in ORDERS) or self.at(":"):
+                return self._tower(start, pool)
+            if not self.take("with", ":", "so that"):
+                return self._fail(start)
+            first = self.phrase(bare_colors=True)
+            if first is None:
+                return self._fail(start)
+        chain = [first]
+        while self.take("on top of", "onto", "on to", "on", "above", "atop", "over"):
+            nxt = self.phrase(bare_colors=True)
+            if nxt is None:
+                return self._fail(start)
+            chain.append(nxt)
+        if len(chain) < 2:
+            return self._fail(start, f"'{self.text(start, self.i)}' does not say what to stack "
+                              "it on")
+        return Clause("stack", "", start, chain=tuple(chain), pool=pool)
+
+    def _tower(self, start: int, pool: Phrase | None) -> Any:
+        """A tower: items with 'at the bottom' / 'on top' tags, or an explicit order."""
+        top_down = False
+        save = self.i
+        if self.take("of", "with", "from", "using"):
+            ph = self.phrase()
+            if ph is not None and (ph.plural or ph.quantified):
+                pool = ph
+            else:
+                self.i = save
+        order = self.take(*ORDERS)
+        if order and "top to" in order:
+            top_down = True
+        self.take(":", ",", "with")
+        items: list[tuple[Phrase, str | None]] = []
+        while True:
+            ph = self.phrase(bare_colors=True)
+            if ph is None:
+                break
+            tag = None
+            if self.take("at the bottom", "on the bottom", "at the base", "as the base",
+                         "first", "as the bottom"):
+                tag = "bottom"
+            elif self.take("on top", "at the top", "on the top", "last", "as the top"):
+                tag = "top"
+            elif self.take("in the middle", "in between", "next", "second"):
+                tag = "middle"
+            items.append((ph, tag))
+            save = self.i
+            self.take(", and then", ", then", "and then", ", and", ",", "then", "and",
+                      "followed by", "next")
+            self.take("on top of that", "on top of it", "above it", "above that", "on that")
+            self.take(",")
+            self.take("then", "and", "next")
+            if read_phrase(self.w, self.i, self.vocab, bare_colors=True) is None:
+                self.i = save
+                break
+        if len(items) < 2:
+            return self._fail(start)
+        inner = [t for _, t in items[1:-1]]
+        if "top" in inner or "bottom" in inner:
+            return self._fail(start, "'at the bottom' / 'on top' must name the first or last "
+                              "object of the list")
+        if items[0][1] == "top" or (items[-1][1] == "bottom"):
+            top_down = True
+        chain = [p for p, _ in items]
+        if not top_down:
+            chain.reverse()
+        return Clause("stack", "", start, chain=tuple(chain), pool=pool)
+
+    def _by_colour(self) -> bool:
+        """Whether the words up to the next sentence end speak of colour (identity sorting)."""
+        j = self.i
+        while j < len(self.w) and self.w[j] not in SENTENCE_END and self.w[j] not in (
+                "then", "and"):
+            if self.w[j] in ("colour", "color", "colours", "colors"):
+                return True
+            j += 1
+        return False
+
+    def _sort(self, start: int) -> Any:
+        """Identity sorting: the first noun names the objects, the second the containers."""
+        heads: list[str] = []
+        words: list[str] = []
+        while not self.end():
+            w = self.peek()
+            got = self.vocab.singular(w)
+            if got is not None:
+                heads.append(got[0])
+            elif w == "if" and self.at("if there is one") or self.at("if possible"):
+                pass
+            elif w not in SORT_WORDS:
+                break
+            words.append(w)
+            self.i += 1
+        if len(heads) > 2:
+            return self._fail(start, "sorting takes one kind of object and one kind of "
+                              "container", at=start)
+        if not any(w in ("colour", "color", "colours", "colors") for w in words) or not heads:
+            return self._fail(start, "sorting is by colour ('sort the cubes by colour into the "
+                              "bowls', 'put every block in the bowl of its colour')")
+        partial = any(tuple(words[k:k + len(p)]) == p for p in PARTIAL for k in range(len(words)))
+        return Clause("sort", "", start, sort_objects=heads[0],
+                      sort_containers=heads[1] if len(heads) > 1 else None,
+                      sort_partial=partial)
+
+    def _fail(self, start: int, why: str = "", *, at: int | None = None) -> None:
+        """Record unmapped words and skip to the next boundary.
+
+        The words quoted are those from ``at`` (where a known verb's clause stopped making
+        sense) to the boundary, or an unknown verb up to its object, or the whole clause.
+        """
+        j = start
+        first_entity = None
+        while j < len(self.w) and self.w[j] not in BOUNDARY:
+            if j > start and first_entity is None and \
+                    read_phrase(self.w, j, self.vocab) is not None:
+                first_entity = j
+            j += 1
+        a, b = start, j
+        if at is not None and at < j:
+            a = at
+        elif start < len(self.w) and self.w[start] not in KNOWN_VERBS and first_entity:
+            b = first_entity
+        if b <= a:
+            a, b = start, max(j, start + 1)
+        if b > len(self.w):  # nothing left: quote the dangling word before it ("... or")
+            a, b = max(len(self.w) - 1, 0), len(self.w)
+            why = why or "nothing follows it"
+        self.unmapped.append((self.text(a, b), why))
+        self.i = max(j, start + 1)
+
+
+__all__ = ["ClauseParser"]

@@ -1,0 +1,264 @@
+"""Pass 2 of the formalizer: constraint phrases (avoid, clearance, speed, timing) found by
+regular patterns over the word string; each phrase becomes an :class:`~.tree.Item` and its words
+are masked so the clause parser does not see them."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+from stepstl.errors import FormalizationError
+from stepstl.planner import quantities as q
+from stepstl.planner.lexicon import COLORS, SIZE_WORDS, Phrase, Vocabulary, read_phrase
+from stepstl.planner.rules.tokens import Tok
+from stepstl.planner.rules.tree import Item
+
+
+def _alt(words: Sequence[str]) -> str:
+    return "|".join(re.escape(w) for w in sorted(set(words), key=len, reverse=True))
+
+
+_NUM = r"\d+(?:\.\d+)?"
+_LU = _alt(q.LENGTH_UNITS)
+_TU = _alt(q.TIME_UNITS)
+_SU = _alt(q.SPEED_UNITS)
+_TRAIL = (r"(?: (?:from now|from the start|after the start|after starting|have passed|has passed"
+          r"|have elapsed|has elapsed|into the task|at the latest|or less|or sooner|or more"
+          r"|or later|in total|of the start|of starting))?")
+_SCOPE = (r"throughout(?: the (?:whole |entire )?(?:task|motion))?|at all times|the whole time"
+          r"|all the time|the entire time|during the whole task|always")
+_AV_VERB = (
+    r"avoid|avoiding|avoids|stay away from|staying away from|keep away from|keeping away from"
+    r"|keep clear of|keeping clear of|stay clear of|staying clear of|steer clear of"
+    r"|steering clear of|go around|going around|moving around"
+    r"|(?:do not|never|without|not) (?:touch|touching|go near|going near|come near|coming near"
+    r"|get close to|getting close to|pass over|passing over|go over|going over|hit|hitting"
+    r"|bump into|bumping into|knock over|knocking over|collide with|colliding with)"
+)
+_MARGIN = (rf"(?: ,)? (?:by (?:at least |a margin of )?(?P<m1>{_NUM} (?:{_LU}))"
+           rf"|with (?:a |an )?(?:margin of |clearance of |distance of )?(?:at least )?"
+           rf"(?P<m3>{_NUM} (?:{_LU}))(?: margin| clearance| buffer)?"
+           rf"|keeping (?:at least )?(?:a )?(?P<m4>{_NUM} (?:{_LU})) (?:margin|distance|away))")
+_OBJS = (r"(?:the )?(?:other |all |all the |any )?(?:objects|things|items|everything|stuff)"
+         r"(?: on the table)?")
+
+
+SLOW = 0.1  # m/s for "slowly"
+
+
+class Extractor:
+    """Pass 2 over the word string; consumed words are masked with ``#``."""
+
+    def __init__(self, toks: list[Tok], instruction: str, vocab: Vocabulary) -> None:
+        self.toks = toks
+        self.instruction = instruction
+        self.vocab = vocab
+        self.used = [False] * len(toks)
+        self.items: dict[int, Item] = {}  # first token index -> item
+        heads: set[str] = set()
+        for noun in list(vocab.nouns) + ["object", "thing", "item", "obstacle"]:
+            heads |= {noun, noun + "s", noun + "es"}
+        adj = _alt(sorted(COLORS) + sorted(SIZE_WORDS) + ["other"])
+        hd = _alt(sorted(heads))
+        names = _alt(sorted(vocab.names))
+        one = (rf"(?:the )?(?:{_alt(SIZE_WORDS)}) of the (?:\w+ )?(?:{hd})"
+               rf"|(?:(?:the|a|an|any|all the|all|both|every|each) )?(?:(?:{adj}) )*(?:{hd})"
+               rf"|(?:{names})|it|them")
+        self.ents = rf"(?:{one})(?:(?: ,(?: and| or)?| and| or) (?:{one}))*"
+
+    def text_of(self, a: int, b: int) -> str:
+        return self.instruction[self.toks[a].start:self.toks[b - 1].end]
+
+    def _string(self) -> tuple[str, list[int]]:
+        parts, starts, pos = [], [], 0
+        for t, used in zip(self.toks, self.used):
+            w = "#" if used else t.word
+            parts.append(w)
+            starts.append(pos)
+            pos += len(w) + 1
+        return " ".join(parts), starts
+
+    def _find(self, pattern: str) -> Iterator[tuple[re.Match[str], int, int]]:
+        rx = re.compile(rf"(?<!\S)(?:{pattern})(?!\S)")
+        while True:
+            s, starts = self._string()
+            m = rx.search(s)
+            if m is None:
+                return
+            a = tok_at(starts, m.start())
+            b = tok_at(starts, m.end() - 1) + 1
+            yield m, a, b
+
+    def _span(self, m: re.Match[str], group: str, starts: list[int]) -> tuple[int, int] | None:
+        if m.group(group) is None:
+            return None
+        return tok_at(starts, m.start(group)), tok_at(starts, m.end(group) - 1) + 1
+
+    def protect(self, a: int, b: int) -> None:
+        for k in range(a, b):
+            self.used[k] = True
+
+    def consume(self, pattern: str, make) -> None:
+        for m, a, b in self._find(pattern):
+            _, starts = self._string()
+            item = make(m, starts, self.text_of(a, b))
+            self.protect(a, b)
+            self.items[a] = item
+
+    def phrases(self, m: re.Match[str], group: str, starts: list[int]) -> tuple[Phrase, ...]:
+        span = self._span(m, group, starts)
+        if span is None:
+            return ()
+        words = [t.word for t in self.toks]
+        out, i = [], span[0]
+        while i < span[1]:
+            if words[i] in (",", "and", "or"):
+                i += 1
+                continue
+            got = read_phrase(words, i, self.vocab)
+            if got is None:
+                rest = self.text_of(i, span[1])
+                raise FormalizationError(
+                    f"could not map '{rest}' in '{self.text_of(*span)}' as entities; name them "
+                    "like 'the stove', 'the blue bowl' or 'the obstacles'",
+                    instruction=self.instruction, unmapped=(rest,))
+            ph, j = got
+            out.append(Phrase(**{**ph.__dict__, "text": self.text_of(i, j)}))
+            i = j
+        return tuple(out)
+
+    def run(self) -> None:
+        # protect waits ("wait at least 2 s" is a wait, not an earliest time)
+        wait = (rf"(?:wait|pause|stay still|hold still|remain still|sit still|stop)(?: for)?"
+                rf"(?: at least| about| around| roughly| exactly)? {_NUM} (?:{_TU})")
+        waits = []
+        for _m, a, b in self._find(wait):
+            self.protect(a, b)
+            waits.append((a, b))
+        ents = self.ents
+        sc = rf"(?P<s1>(?:{_SCOPE})(?: ,)? )?"
+        sc2 = rf"(?P<s2> (?:, )?(?:{_SCOPE}))?"
+        pre = r"(?P<pre>(?:while|and|but|all while) )?"
+
+        def fglob(m: re.Match[str]) -> bool:
+            d = m.groupdict()
+            return bool(d.get("s1") or d.get("s2") or (d.get("pre") or "").startswith(("while", "all")))
+
+        def num(s: str) -> tuple[float, str]:
+            a, b = s.split(" ")
+            return float(a), b
+
+        def avoid(m, starts, text):
+            vals = {}
+            for g in ("m1", "m2", "m3", "m4"):
+                if m.groupdict().get(g):
+                    v, u = num(m.group(g))
+                    vals["margin"] = q.length(v, u)
+            return Item("avoid", vals, self.phrases(m, "ents", starts), text, fglob(m))
+
+        self.consume(
+            rf"{sc}{pre}(?:stay|staying|keep|keeping|remain|remaining) (?:at least )?"
+            rf"(?P<m2>{_NUM} (?:{_LU})) away from (?P<ents>{ents}){sc2}", avoid)
+        self.consume(rf"{sc}{pre}(?:{_AV_VERB}) (?P<ents>{ents})(?:{_MARGIN})?{sc2}", avoid)
+
+        def safe(m, starts, text):
+            v, u = num(m.group("c"))
+            ph = self.phrases(m, "ents", starts) if m.groupdict().get("ents") else ()
+            return Item("safe_height", {"clearance": q.length(v, u)}, ph, text, fglob(m))
+
+        self.consume(
+            rf"{sc}{pre}(?:keep|keeping|stay|staying|remain|remaining|flying|moving|passing)"
+            rf" (?:at least )?(?P<c>{_NUM} (?:{_LU})) (?:of clearance )?(?:above|over) "
+            rf"(?:{_OBJS}|(?P<ents>{ents})){sc2}", safe)
+        self.consume(
+            rf"{sc}{pre}with (?:a |an )?(?:(?:safety )?clearance of (?:at least )?(?P<c>{_NUM} "
+            rf"(?:{_LU}))|(?:at least )?(?P<c2>{_NUM} (?:{_LU})) (?:of )?(?:safety )?clearance)"
+            rf"(?: (?:above|over) (?:{_OBJS}|(?P<ents>{ents})))?{sc2}",
+            lambda m, st, t: safe(Alias(m, {"c": m.group("c") or m.group("c2")}), st, t))
+
+        def spd(m, starts, text):
+            v, u = num(m.group("v"))
+            return Item("speed_limit", {"max_speed": q.speed(v, u)}, (), text, fglob(m))
+
+        self.consume(
+            rf"{sc}{pre}(?:(?:moving|going|move|go) )?(?:at |with )?(?:a )?(?:(?:speed|speed limit"
+            rf"|maximum speed|max speed|top speed) of )?(?:(?:at most|no faster than|not faster "
+            rf"than|under|below|less than|up to|no more than|a maximum of|max) )?"
+            rf"(?P<v>{_NUM} (?:{_SU}))(?: or (?:less|slower))?{sc2}", spd)
+        self.consume(
+            rf"{sc}{pre}(?:(?:moving|move|go|going) )?(?P<very>very )?slowly{sc2}",
+            lambda m, st, t: Item("speed_limit",
+                                  {"max_speed": SLOW / 2 if m.group("very") else SLOW},
+                                  (), t, fglob(m)))
+
+        def hold(m, starts, text):
+            v, u = num(m.group("d"))
+            return Item("hold_for", {"duration": q.duration(v, u)}, (), text)
+
+        self.consume(
+            rf"(?:(?:and )?(?:hold|keep|leave|stay|remain)(?: it| them)?(?: there| in place"
+            rf"| still| steady| put| in position| in that position)? )?for (?:at least |about "
+            rf"|around |roughly |a full )?(?P<d>{_NUM} (?:{_TU}))", hold)
+
+        def window(m, starts, text):
+            u = m.group("u")
+            return Item("time_window", {"start": q.duration(float(m.group("a")), u),
+                                        "end": q.duration(float(m.group("b")), u)}, (), text)
+
+        self.consume(
+            rf"(?:within|in|between|from|during|somewhere between|at some point between) "
+            rf"(?:the )?(?P<a>{_NUM})(?: (?:{_TU}))? (?:to|and|-) (?P<b>{_NUM}) (?P<u>{_TU})"
+            rf"{_TRAIL}", window)
+
+        def timed(kind, key):
+            def make(m, starts, text):
+                v, u = num(m.group("t"))
+                return Item(kind, {key: q.duration(v, u)}, (), text)
+            return make
+
+        self.consume(
+            rf"(?:no sooner than|not sooner than|not before|no earlier than|not earlier than"
+            rf"|not until|only after|after|at the earliest at|at the earliest after|at least)"
+            rf" (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("not_before", "after"))
+        self.consume(
+            rf"(?:within the first|within|in under|in less than|in at most|in no more than"
+            rf"|no later than|not later than|at the latest by|at the latest at|by|before"
+            rf"|at most|under|in) (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("deadline", "by"))
+        # release the protected spans so the clause parser sees their words
+        for a, b in waits:
+            for k in range(a, b):
+                self.used[k] = False
+
+
+class Alias:
+    """A regex match with some groups renamed (two spellings of one pattern)."""
+
+    def __init__(self, m: re.Match[str], extra: dict[str, str | None]) -> None:
+        self.m, self.extra = m, extra
+
+    def group(self, name: str) -> str | None:
+        return self.extra[name] if name in self.extra else self.m.group(name)
+
+    def groupdict(self) -> dict[str, Any]:
+        return {**self.m.groupdict(), **self.extra}
+
+    def start(self, name: str) -> int:
+        return self.m.start(name)
+
+    def end(self, name: str) -> int:
+        return self.m.end(name)
+
+
+def tok_at(starts: list[int], pos: int) -> int:
+    lo, hi = 0, len(starts) - 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if starts[mid] <= pos:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+__all__ = ["Extractor", "tok_at"]

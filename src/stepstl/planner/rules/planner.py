@@ -1,0 +1,186 @@
+"""The planner: the four passes put together, scoping of constraint markers, and the choice
+among "or" alternatives by consistency."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from stepstl.errors import FormalizationError, PlannerError
+from stepstl.planner.base import PlanRequest
+from stepstl.planner.lexicon import Context, Vocabulary, listing
+from stepstl.planner.rules.grounding import Builder
+from stepstl.planner.rules.phrases import Extractor
+from stepstl.planner.rules.sequence import Parser
+from stepstl.planner.rules.state import State
+from stepstl.planner.rules.tokens import tokenize
+from stepstl.planner.rules.tree import Choice, Cond, Item
+from stepstl.spec import validate
+from stepstl.spec.schema import TaskSpec
+
+log = logging.getLogger(__name__)
+
+#: What the formalizer understands, for error messages.
+UNDERSTOOD = (
+    "verbs: put, place, move, bring, set down, drop, carry, take, pick up, grab, grasp, lift, "
+    "stack, push, slide, hover, wait, go home, return home, go to, move the gripper to, sort, "
+    "build a tower, hold it there; relations: left of, right of, in front of, behind, above, "
+    "on, onto, on top of, in, into, next to, beside, between ... and ...; constraints: avoid, "
+    "stay away from, keep clear of, don't touch, with a N cm margin, keeping N cm above, with N "
+    "cm clearance, slowly, at most N cm/s, within A to B s, within / by / before N s, no sooner "
+    "than / not before / after N s, for N s; logic: and, then, or, if ... otherwise ..., unless"
+)
+
+
+class RuleBasedPlanner:
+    """The offline formalizer (see the module docstring): deterministic, no network.
+
+    Args:
+        name: the planner's name (``make_planner("rules")``).
+        max_alternatives: most complete plans tried when "or" offers alternatives.
+    """
+
+    def __init__(self, name: str = "rules", *, max_alternatives: int = 64) -> None:
+        self.name = name
+        self.max_alternatives = max_alternatives
+
+    def plan(self, request: PlanRequest) -> TaskSpec:
+        """Formalize ``request.instruction`` (or repair after a recall with feedback).
+
+        Raises:
+            FormalizationError: words that map to nothing (quoted in the message and listed in
+                ``unmapped``).
+            EntityReferenceError: a reference that matches no entity, or several.
+            PlannerError: conditions leave nothing to do, no alternative is consistent, or the
+                spec fails validation (a bug).
+        """
+        if request.recall is not None and request.recall.feedback is not None:
+            from stepstl.planner.repair import repair
+
+            return repair(request)
+        return formalize(request, max_alternatives=self.max_alternatives)
+
+
+def formalize(request: PlanRequest, *, max_alternatives: int = 64) -> TaskSpec:
+    """The task spec of ``request.instruction`` in ``request.scene`` (see :class:`RuleBasedPlanner`)."""
+    text = request.instruction
+    scene = request.scene
+    vocab = Vocabulary.of(scene)
+    toks = tokenize(text)
+    ex = Extractor(toks, text, vocab)
+    ex.run()
+    parser = Parser(text, toks, ex.used, ex.items, vocab, listing(scene.entities))
+    steps = parser.sequence()
+    if parser.unmapped:
+        raise FormalizationError(
+            "could not map " + ", ".join(f"'{u}'" + (f" ({why})" if why else "")
+                                         for u, why in parser.unmapped)
+            + f" in {text!r}. I understand {UNDERSTOOD}",
+            instruction=text, unmapped=tuple(u for u, _ in parser.unmapped))
+    if not parser.clauses:
+        raise FormalizationError(
+            f"no action found in {text!r}; I understand {UNDERSTOOD}", instruction=text,
+            unmapped=(text,))
+    globals_ = _scope(parser)
+    builder = Builder(request, vocab)
+    start = State([], None, {e.name: e.position for e in scene.entities}, Context())
+    gl = [builder.constraint(item, start.copy()) for item in globals_]
+    has_choice = _has_choice(steps)
+    tried: list[str] = []
+    for n, st in enumerate(builder.expand(steps, start)):
+        if n >= max_alternatives:
+            break
+        if not st.drafts:
+            raise PlannerError(
+                f"nothing to do for {text!r}: " + "; ".join(st.skipped)
+                + ". Change the instruction or the scene")
+        for item in globals_:
+            if not any(item.kind in request.catalog.get(d["skill"]).constraints
+                       for d in st.drafts):
+                raise FormalizationError(
+                    f"'{item.text}' cannot apply to any step of {text!r}: no skill used there "
+                    f"({', '.join(sorted({d['skill'] for d in st.drafts}))}) takes a {item.kind} "
+                    "constraint", instruction=text, unmapped=(item.text,))
+        spec = _spec(text, st, gl)
+        issues = validate(spec, request.catalog, scene)
+        if issues:
+            raise PlannerError(
+                f"the rule-based planner built an invalid spec for {text!r} (a bug); issues:\n"
+                + "\n".join(str(i) for i in issues))
+        if not has_choice:
+            return spec
+        problem = _consistency(spec, request)
+        if problem is None:
+            log.debug("alternative %d of %r is consistent", n + 1, text)
+            return spec
+        log.debug("alternative %d of %r rejected: %s", n + 1, text, problem)
+        builder.rejection = problem
+        tried.append(problem)
+    raise PlannerError(
+        f"no alternative of {text!r} gives a consistent plan: " + "; ".join(tried)
+        + ". Relax the constraints or offer another alternative")
+
+
+def _consistency(spec: TaskSpec, request: PlanRequest) -> str | None:
+    from stepstl.compiler import check_consistency, compile_plan
+    from stepstl.errors import SpecError
+
+    try:
+        plan = compile_plan(spec, request.catalog, request.scene)
+    except SpecError as exc:
+        return str(exc).splitlines()[0]
+    issues = check_consistency(plan, request.scene)
+    if not issues:
+        return None
+    return f"{issues[0].code}: {issues[0].message}"
+
+
+
+def _has_choice(steps: list[Any]) -> bool:
+    for s in steps:
+        if isinstance(s, Choice):
+            return True
+        if isinstance(s, Cond) and (_has_choice(s.then) or _has_choice(s.otherwise)):
+            return True
+    return False
+
+
+def _spec(text: str, st: State, globals_: list[dict[str, Any]]) -> TaskSpec:
+    return TaskSpec.model_validate({
+        "instruction": text,
+        "subtasks": [dict(d) for d in st.drafts],
+        "constraints": [dict(g) for g in globals_],
+    })
+
+
+def _scope(parser: Parser) -> list[Item]:
+    """Attach each constraint marker to a clause or to the spec (module docstring, Scope)."""
+    clauses = sorted(parser.clauses, key=lambda c: (c.start, c.end))
+    globals_: list[Item] = []
+    single = len({(c.start, c.end) for c in clauses}) == 1
+    first_start = min(c.start for c in clauses)
+    last_end = max(c.end for c in clauses)
+    for j, item in parser.markers:
+        owners = [c for c in clauses if c.start < j <= c.end]
+        leading = not owners and j <= first_start
+        trailing = not owners and j > last_end
+        if not item.timing and (item.forced_global or single or leading or trailing):
+            globals_.append(item)
+            continue
+        if not owners:
+            if leading:
+                goal = [c for c in clauses if c.kind != "pick"] or clauses
+                span = (goal[0].start, goal[0].end)
+            else:
+                span = max(((c.start, c.end) for c in clauses if c.end < j), default=(
+                    clauses[0].start, clauses[0].end), key=lambda s: s[1])
+            owners = [c for c in clauses if (c.start, c.end) == span]
+        else:
+            inner = max(c.start for c in owners)
+            owners = [c for c in owners if c.start == inner]
+        for c in owners:
+            c.items.append(item)
+    return globals_
+
+
+__all__ = ["UNDERSTOOD", "RuleBasedPlanner", "formalize"]

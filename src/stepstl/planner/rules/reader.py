@@ -1,0 +1,183 @@
+"""The clause parser's reading primitives: the word stream, noun phrases, distances, durations
+and spatial relations."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from stepstl.errors import EntityReferenceError
+from stepstl.planner import quantities as q
+from stepstl.planner.lexicon import COLORS, FILLERS, SIZE_WORDS, Phrase, Vocabulary, read_phrase
+from stepstl.planner.rules.tokens import Tok
+from stepstl.planner.rules.tree import Clause, Item, Relation
+from stepstl.planner.rules.words import STRUCTURE, VERBS_AFTER_AND
+
+
+class Reader:
+    """The words left after pass 2 and the readers of the clause parser's pieces."""
+
+    def __init__(self, instruction: str, toks: list[Tok], used: list[bool],
+                 items: dict[int, Item], vocab: Vocabulary, scene_listing: str) -> None:
+        self.instruction = instruction
+        self.vocab = vocab
+        self.scene_listing = scene_listing
+        keep = [k for k, t in enumerate(toks) if not used[k] and t.word not in FILLERS]
+        self.toks = [toks[k] for k in keep]
+        self.w = [t.word for t in self.toks]
+        self.markers: list[tuple[int, Item]] = []
+        for a, item in sorted(items.items()):
+            self.markers.append((sum(1 for k in keep if k < a), item))
+        self.i = 0
+        self.clauses: list[Clause] = []
+        self.unmapped: list[tuple[str, str]] = []  # (words, why)
+
+    # --- words --------------------------------------------------------------------------
+    def peek(self, k: int = 0) -> str | None:
+        j = self.i + k
+        return self.w[j] if j < len(self.w) else None
+
+    def at(self, phrase: str) -> bool:
+        seq = phrase.split()
+        return self.w[self.i:self.i + len(seq)] == seq
+
+    def take(self, *phrases: str) -> str | None:
+        for p in phrases:
+            if self.at(p):
+                self.i += len(p.split())
+                return p
+        return None
+
+    def text(self, a: int, b: int) -> str:
+        if b <= a:
+            return ""
+        return self.instruction[self.toks[a].start:self.toks[b - 1].end]
+
+    def end(self) -> bool:
+        return self.i >= len(self.w)
+
+    # --- pieces -------------------------------------------------------------------------
+    def phrase(self, *, bare_colors: bool = False) -> Phrase | None:
+        got = read_phrase(self.w, self.i, self.vocab, bare_colors=bare_colors)
+        if got is None:
+            self._unknown_noun()
+            return None
+        ph, j = got
+        ph = Phrase(**{**ph.__dict__, "text": self.text(self.i, j)})
+        self.i = j
+        return ph
+
+    def _unknown_noun(self) -> None:
+        """A determiner + unknown noun ("the banana") names nothing: say what exists."""
+        j = self.i
+        if self.peek() not in ("the", "a", "an"):
+            return
+        j += 1
+        while j < len(self.w) and (self.w[j] in COLORS or self.w[j] in SIZE_WORDS):
+            j += 1
+        if j < len(self.w) and self.w[j].isalpha() and self.w[j] not in STRUCTURE:
+            raise EntityReferenceError(
+                f"'{self.text(self.i, j + 1)}' names nothing in the scene (no entity is called "
+                f"a {self.w[j]!r}); the scene has: {self.scene_listing}; refer to one of them",
+                phrase=self.text(self.i, j + 1))
+
+    def phrases(self, *, bare_colors: bool = False) -> list[Phrase]:
+        first = self.phrase(bare_colors=bare_colors)
+        if first is None:
+            return []
+        out = [first]
+        while True:
+            save = self.i
+            if not self.take(", and", "and", ","):
+                break
+            nxt = self.phrase(bare_colors=bare_colors)
+            if nxt is None or self.peek() in VERBS_AFTER_AND:
+                self.i = save
+                break
+            out.append(nxt)
+        return out
+
+    def distance(self) -> float | None:
+        w0, w1, w2 = self.peek(), self.peek(1), self.peek(2)
+        if w0 is None or not q.is_number(w0) or w1 not in q.LENGTH_UNITS:
+            return None
+        if w1 == "in" and (w2 in ("the", "a", "an", "it", "them") or w2 in self.vocab.names):
+            return None
+        self.i += 2
+        self.take("away")
+        return q.length(float(w0), w1)
+
+    def duration(self) -> float | None:
+        w0, w1 = self.peek(), self.peek(1)
+        if w0 is None or not q.is_number(w0) or w1 not in q.TIME_UNITS:
+            return None
+        self.i += 2
+        return q.duration(float(w0), w1)
+
+    def relation(self, *, gripper: bool = False) -> Relation | None:
+        start = self.i
+        d = self.distance()
+        kind = None
+        self.take("just", "directly")
+        if self.peek() == "right" and self.peek(1) in ("next", "beside", "behind", "in", "above",
+                                                        "on", "over", "between"):
+            self.i += 1
+        if self.take("to the left", "on the left", "to the left - hand side", "left", "leftward"):
+            kind = "left"
+            self.take("of", "from", "side of", "- hand side of")
+        elif self.take("to the right", "on the right", "right", "rightward"):
+            kind = "right"
+            self.take("of", "from", "side of", "- hand side of")
+        elif self.take("in front of", "to the front of", "before"):
+            kind = "front"
+        elif self.take("behind", "in back of", "at the back of", "to the back of"):
+            kind = "behind"
+        elif self.take("above", "over", "on top of", "onto", "on to", "on", "upon", "atop"):
+            kind = "above" if self.w[self.i - 1] in ("above", "over") else "on"
+        elif self.take("into", "inside of", "inside", "in"):
+            kind = "in"
+        elif self.take("next to", "beside", "alongside", "near", "close to", "by the side of",
+                       "by"):
+            kind = "next"
+        elif self.take("between"):
+            a = self.phrase()
+            if a is None or not self.take("and"):
+                self.i = start
+                return None
+            b = self.phrase()
+            if b is None:
+                self.i = start
+                return None
+            return Relation("between", (a, b), d, self.text(start, self.i))
+        elif self.take("to", "at", "toward", "towards"):
+            kind = "to"
+        if kind is None or (d is not None and kind not in ("left", "right", "front", "behind",
+                                                            "above")):
+            self.i = start
+            return None
+        ref = self.phrase()
+        if ref is None:
+            self.i = start
+            return None
+        return Relation(kind, (ref,), d, self.text(start, self.i))
+
+    def relations(self, **kw: Any) -> list[Relation]:
+        first = self.relation(**kw)
+        if first is None:
+            return []
+        out = [first]
+        while self.at("or"):
+            save = self.i
+            self.i += 1
+            nxt = self.relation(**kw)
+            if nxt is None:
+                a = self.i
+                ph = self.phrase()
+                if ph is None or self.peek() in VERBS_AFTER_AND:
+                    self.i = save
+                    break
+                nxt = Relation(out[-1].kind, (ph,), out[-1].distance, self.text(a, self.i))
+            out.append(nxt)
+        return out
+
+
+__all__ = ["Reader"]
