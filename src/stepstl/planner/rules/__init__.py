@@ -35,7 +35,7 @@ comma-separated segment at the start or end of the instruction; otherwise they a
 subtask of their clause (a phrase standing between two clauses belongs to the one before it).
 """
 
-from stepstl.planner.rules.planner import UNDERSTOOD, RuleBasedPlanner, formalize
+from stepstl.planner.rules.planner import UNDERSTOOD, RuleBasedPlanner, draft, formalize
 from stepstl.planner.rules.tokens import tokenize
 
-__all__ = ["UNDERSTOOD", "RuleBasedPlanner", "formalize", "tokenize"]
+__all__ = ["UNDERSTOOD", "RuleBasedPlanner", "draft", "formalize", "tokenize"]

@@ -7,17 +7,109 @@ import math
 from collections.abc import Iterator
 from typing import Any
 
-from stepstl.errors import EntityReferenceError, FormalizationError
+from stepstl.errors import EntityReferenceError, FormalizationError, PlannerError
 from stepstl.planner import quantities as q
 from stepstl.planner.lexicon import listing, resolve
 from stepstl.planner.rules.placing import Placer
 from stepstl.planner.rules.state import State, annotate, entity_words
 from stepstl.planner.rules.tree import Choice, Clause, Condition, Item
+from stepstl.skills.catalog import CONSTRAINT_KINDS
 from stepstl.world.scene import Role
+
+#: Constraint kinds the formalizer emits that a catalog may not define yet, with the skills they
+#: go on until it does (the catalog decides once it defines them).
+PENDING_KINDS: dict[str, tuple[str, ...]] = {
+    "max_height": ("pick", "place", "stack", "push"),
+    "min_lift": ("pick", "place", "stack"),
+    "distance_band": ("place", "push"),
+    "region": ("place", "push"),
+}
+#: Longest task when the platform does not say (seconds); ``Platform.max_episode_s`` wins.
+DEFAULT_EPISODE_S = 600.0
+_TIME_FIELDS = {"time_window": ("start", "end"), "deadline": ("by",), "not_before": ("after",),
+                "hold_for": ("duration",)}
 
 
 class Builder(Placer):
     """Pass 4: grounds the parse tree in the scene, one path per choice of alternatives."""
+
+    def accepts(self, skill: str, kind: str) -> bool:
+        """Whether ``skill`` takes a ``kind`` constraint (catalog, else :data:`PENDING_KINDS`)."""
+        if kind in CONSTRAINT_KINDS:
+            return kind in self.catalog.get(skill).constraints
+        return skill in PENDING_KINDS.get(kind, ())
+
+    def episode_s(self) -> float:
+        return float(getattr(self.scene.platform, "max_episode_s", DEFAULT_EPISODE_S))
+
+    def check_times(self, c: dict[str, Any]) -> None:
+        """Refuse times the platform cannot run and windows that leave no time.
+
+        Raises:
+            PlannerError: a time beyond the episode length, an empty or reversed window, a
+                zero deadline.
+        """
+        limit = self.episode_s()
+        text = c.get("text", c["kind"])
+        for name in _TIME_FIELDS.get(c["kind"], ()):
+            value = float(c[name])
+            if not math.isfinite(value) or value > limit:
+                raise PlannerError(
+                    f"'{text}' asks for {value:g} s, beyond the platform's episode length "
+                    f"({limit:g} s, the longest task it runs); give a time up to {limit:g} s")
+        if c["kind"] == "time_window" and float(c["end"]) <= float(c["start"]):
+            raise PlannerError(
+                f"the time window '{text}' is empty: it ends at {float(c['end']):g} s, "
+                f"{'where' if c['end'] == c['start'] else 'before'} it starts "
+                f"({float(c['start']):g} s); give an end later than the start")
+        if c["kind"] == "deadline" and float(c["by"]) <= 0:
+            raise PlannerError(
+                f"the deadline '{text}' leaves no time (the window is empty); give a positive "
+                "time")
+
+    def check_wait(self, seconds: float, text: str) -> None:
+        limit = self.episode_s()
+        if not math.isfinite(seconds) or seconds > limit:
+            raise PlannerError(
+                f"'{text}' waits {seconds:g} s, beyond the platform's episode length "
+                f"({limit:g} s); wait at most {limit:g} s")
+        if seconds <= 0:
+            raise PlannerError(
+                f"'{text}' waits for no time; give a positive duration (e.g. 'wait 1 second') "
+                "or leave the wait out")
+
+    def keepout_problem(self, st: State, globals_: list[dict[str, Any]]) -> str | None:
+        """The first place / push / stack target inside a keep-out zone it must respect, or None.
+
+        A zone is the avoided entity's footprint circle grown by the constraint's margin (the
+        catalog's default without one): a target closer than that to the entity's centre can
+        never be reached while the constraint holds.
+        """
+        default = 0.05
+        for idx, obj, (x, y) in st.targets:
+            d = st.drafts[idx]
+            for c in list(globals_) + list(d["constraints"]):
+                if c["kind"] != "avoid":
+                    continue
+                names: list[str] = []
+                for nm in c.get("applies_to", []):
+                    if nm in self.scene.names:
+                        names.append(nm)
+                    else:
+                        names += [e.name for e in self.scene.entities if e.role.value == nm]
+                for nm in names:
+                    if nm == obj:
+                        continue
+                    ent = self.scene.get(nm)
+                    px, py = st.poses[nm][:2] if nm in st.poses else ent.position[:2]
+                    zone = ent.geometry.radius + float(c.get("margin", default))
+                    gap = math.dist((x, y), (px, py))
+                    if gap < zone:
+                        return (f"the goal of '{d['description']}' lies inside the keep-out "
+                                f"zone of {nm} ('{c.get('text', 'avoid')}'): it is "
+                                f"{gap:.3f} m from {nm}'s centre, the zone reaches "
+                                f"{zone:.3f} m; drop the avoidance or choose another goal")
+        return None
 
     def realize(self, clause: Clause, st: State) -> None:
         before = len(st.drafts)
@@ -59,6 +151,7 @@ class Builder(Placer):
                          f"move the gripper {words}")
             st.ctx.note([target])
         elif k == "wait":
+            self.check_wait(clause.value, clause.text)
             self.add(st, "wait", {"duration": clause.value}, f"wait {q.seconds_text(clause.value)}")
         elif k == "home":
             self.add(st, "go_home", {}, "return to the home position")
@@ -83,8 +176,9 @@ class Builder(Placer):
 
     def attach(self, item: Item, new: list[dict[str, Any]], st: State) -> None:
         c = self.constraint(item, st)
-        targets = [new[-1]] if item.timing else new
-        ok = [d for d in targets if item.kind in self.catalog.get(d["skill"]).constraints]
+        self.check_times(c)
+        targets = [new[-1]] if item.goal_only else new
+        ok = [d for d in targets if self.accepts(d["skill"], item.kind)]
         if not ok:
             raise FormalizationError(
                 f"'{item.text}' cannot apply to '{new[-1]['description']}': skill "
@@ -102,7 +196,7 @@ class Builder(Placer):
 
     def constraint(self, item: Item, st: State) -> dict[str, Any]:
         out: dict[str, Any] = {"kind": item.kind, **item.values, "text": item.text}
-        if item.kind in ("avoid", "safe_height") and item.phrases:
+        if item.kind in ("avoid", "safe_height", "distance_band") and item.phrases:
             names: list[str] = []
             for ph in item.phrases:
                 if ph.head == "obstacle" and ph.colors == () and ph.size is None:

@@ -149,6 +149,7 @@ class Placer:
             if role is Role.MANIPULATED and rel.kind in ("on", "above") and not push:
                 self.add(st, "stack", {"object": obj, "base": ref},
                          f"stack {entity_words(obj)} on {entity_words(ref)}")
+                st.targets.append((len(st.drafts) - 1, obj, tuple(st.poses[ref][:2])))
                 self.rest(st, obj, st.poses[ref][:2], ref)
                 return
             prep = "in" if rel.kind == "in" or role is Role.GOAL_REGION else "on"
@@ -178,6 +179,7 @@ class Placer:
             params["offset"] = [float(x) for x in off]
         self.add(st, "push" if push else "place", params, description)
         r = st.poses[ref]
+        st.targets.append((len(st.drafts) - 1, obj, (r[0] + off[0], r[1] + off[1])))
         self.rest(st, obj, (r[0] + off[0], r[1] + off[1]), on if not any(off) else None)
 
     def stack_chain(self, st: State, clause: Clause) -> None:
@@ -211,6 +213,7 @@ class Placer:
                 self.pick(st, obj)
             self.add(st, "stack", {"object": obj, "base": base},
                      f"stack {entity_words(obj)} on {entity_words(base)}")
+            st.targets.append((len(st.drafts) - 1, obj, tuple(st.poses[base][:2])))
             self.rest(st, obj, st.poses[base][:2], base)
         st.ctx.note(names[:1])
 
@@ -245,9 +248,11 @@ class Placer:
             if st.held != e.name:
                 self.pick(st, e.name)
             prep = "on" if c.label.category == "plate" else "in"
-            self.add(st, "place", {"object": e.name, "reference": c.name},
-                     f"put {entity_words(e.name)} {prep} {entity_words(c.name)} (same colour, "
+            words = (f"put {entity_words(e.name)} {prep} {entity_words(c.name)} (same colour, "
                      f"{e.label.color})")
+            self.inside(c.name, (0.0, 0.0), words)
+            self.add(st, "place", {"object": e.name, "reference": c.name}, words)
+            st.targets.append((len(st.drafts) - 1, e.name, tuple(st.poses[c.name][:2])))
             self.rest(st, e.name, st.poses[c.name][:2], c.name)
             done.append(e.name)
         if missing and not clause.sort_partial:

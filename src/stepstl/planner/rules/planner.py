@@ -15,6 +15,7 @@ from stepstl.planner.rules.sequence import Parser
 from stepstl.planner.rules.state import State
 from stepstl.planner.rules.tokens import tokenize
 from stepstl.planner.rules.tree import Choice, Cond, Item
+from stepstl.skills.catalog import CONSTRAINT_KINDS
 from stepstl.spec import validate
 from stepstl.spec.schema import TaskSpec
 
@@ -63,6 +64,26 @@ class RuleBasedPlanner:
 
 def formalize(request: PlanRequest, *, max_alternatives: int = 64) -> TaskSpec:
     """The task spec of ``request.instruction`` in ``request.scene`` (see :class:`RuleBasedPlanner`)."""
+    spec = _formalize(request, max_alternatives, draft_only=False)
+    if not isinstance(spec, TaskSpec):  # pragma: no cover - _formalize returns a spec here
+        raise PlannerError("the rule-based planner returned no spec (a bug)")
+    return spec
+
+
+def draft(request: PlanRequest, *, max_alternatives: int = 64) -> dict[str, Any]:
+    """The parse result of ``request.instruction``: the spec as JSON, before validation.
+
+    Every grounding check runs (entities, workspace, keep-outs, time limits); only the catalog's
+    validation is left out when the spec uses a constraint kind the catalog does not define
+    (see :data:`~stepstl.planner.rules.grounding.PENDING_KINDS`). Otherwise it is
+    ``formalize(request).model_dump(mode="json")``.
+    """
+    got = _formalize(request, max_alternatives, draft_only=True)
+    return got.model_dump(mode="json") if isinstance(got, TaskSpec) else got
+
+
+def _formalize(request: PlanRequest, max_alternatives: int, *,
+               draft_only: bool) -> TaskSpec | dict[str, Any]:
     text = request.instruction
     scene = request.scene
     vocab = Vocabulary.of(scene)
@@ -85,6 +106,8 @@ def formalize(request: PlanRequest, *, max_alternatives: int = 64) -> TaskSpec:
     builder = Builder(request, vocab)
     start = State([], None, {e.name: e.position for e in scene.entities}, Context())
     gl = [builder.constraint(item, start.copy()) for item in globals_]
+    for c in gl:
+        builder.check_times(c)
     has_choice = _has_choice(steps)
     tried: list[str] = []
     for n, st in enumerate(builder.expand(steps, start)):
@@ -95,17 +118,33 @@ def formalize(request: PlanRequest, *, max_alternatives: int = 64) -> TaskSpec:
                 f"nothing to do for {text!r}: " + "; ".join(st.skipped)
                 + ". Change the instruction or the scene")
         for item in globals_:
-            if not any(item.kind in request.catalog.get(d["skill"]).constraints
-                       for d in st.drafts):
+            if not any(builder.accepts(d["skill"], item.kind) for d in st.drafts):
                 raise FormalizationError(
                     f"'{item.text}' cannot apply to any step of {text!r}: no skill used there "
                     f"({', '.join(sorted({d['skill'] for d in st.drafts}))}) takes a {item.kind} "
                     "constraint", instruction=text, unmapped=(item.text,))
-        spec = _spec(text, st, gl)
+        keepout = builder.keepout_problem(st, gl)
+        if keepout is not None:
+            if not has_choice:
+                raise PlannerError(f"{text!r} cannot be planned: {keepout}")
+            builder.rejection = keepout
+            tried.append(keepout)
+            continue
+        body = _spec_dict(text, st, gl)
+        pending = sorted(_kinds(body) - set(CONSTRAINT_KINDS))
+        if pending:
+            if draft_only:
+                return body
+            raise FormalizationError(
+                f"{text!r} needs the constraint kind(s) {', '.join(pending)}, which this "
+                "catalog does not define; say it without them (or update stepstl)",
+                instruction=text, unmapped=tuple(
+                    c["text"] for c in _all_constraints(body) if c["kind"] in pending))
+        spec = TaskSpec.model_validate(body)
         issues = validate(spec, request.catalog, scene)
         if issues:
             raise PlannerError(
-                f"the rule-based planner built an invalid spec for {text!r} (a bug); issues:\n"
+                f"{text!r} cannot be planned in this scene:\n"
                 + "\n".join(str(i) for i in issues))
         if not has_choice:
             return spec
@@ -119,6 +158,17 @@ def formalize(request: PlanRequest, *, max_alternatives: int = 64) -> TaskSpec:
     raise PlannerError(
         f"no alternative of {text!r} gives a consistent plan: " + "; ".join(tried)
         + ". Relax the constraints or offer another alternative")
+
+
+def _all_constraints(body: dict[str, Any]) -> list[dict[str, Any]]:
+    out = list(body["constraints"])
+    for sub in body["subtasks"]:
+        out += sub["constraints"]
+    return out
+
+
+def _kinds(body: dict[str, Any]) -> set[str]:
+    return {c["kind"] for c in _all_constraints(body)}
 
 
 def _consistency(spec: TaskSpec, request: PlanRequest) -> str | None:
@@ -145,12 +195,12 @@ def _has_choice(steps: list[Any]) -> bool:
     return False
 
 
-def _spec(text: str, st: State, globals_: list[dict[str, Any]]) -> TaskSpec:
-    return TaskSpec.model_validate({
+def _spec_dict(text: str, st: State, globals_: list[dict[str, Any]]) -> dict[str, Any]:
+    return {
         "instruction": text,
         "subtasks": [dict(d) for d in st.drafts],
         "constraints": [dict(g) for g in globals_],
-    })
+    }
 
 
 def _scope(parser: Parser) -> list[Item]:
@@ -183,4 +233,4 @@ def _scope(parser: Parser) -> list[Item]:
     return globals_
 
 
-__all__ = ["UNDERSTOOD", "RuleBasedPlanner", "formalize"]
+__all__ = ["UNDERSTOOD", "RuleBasedPlanner", "draft", "formalize"]

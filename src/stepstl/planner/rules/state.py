@@ -19,10 +19,12 @@ class State:
     poses: dict[str, tuple[float, float, float]]
     ctx: Context
     skipped: list[str] = field(default_factory=list)
+    #: (draft index, object, planned table-plane target) of every place / push / stack
+    targets: list[tuple[int, str, tuple[float, float]]] = field(default_factory=list)
 
     def copy(self) -> State:
         return State(copy.deepcopy(self.drafts), self.held, dict(self.poses), self.ctx.copy(),
-                      list(self.skipped))
+                      list(self.skipped), list(self.targets))
 
 
 def entity_words(entity: str) -> str:

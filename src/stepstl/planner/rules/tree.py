@@ -31,6 +31,11 @@ class Item:
     def timing(self) -> bool:
         return self.kind in ("time_window", "deadline", "not_before", "hold_for")
 
+    @property
+    def goal_only(self) -> bool:
+        """Timing and placement-target constraints go on the clause's goal subtask only."""
+        return self.timing or self.kind in ("distance_band", "region")
+
 
 @dataclass(frozen=True)
 class Relation:
