@@ -223,6 +223,11 @@ def _constraint_key(c: dict[str, Any]) -> str:
     return c["kind"]
 
 
+#: Catalog defaults of optional constraint fields (a missing field means the default).
+_DEFAULTS = {"avoid": {"margin": 0.05}, "safe_height": {"clearance": 0.05},
+             "goal_position": {"tolerance": 0.01}}
+
+
 def _same_constraints(got: list[dict[str, Any]], want: list[dict[str, Any]]) -> bool:
     if sorted(map(_constraint_key, got)) != sorted(map(_constraint_key, want)):
         return False
@@ -231,7 +236,8 @@ def _same_constraints(got: list[dict[str, Any]], want: list[dict[str, Any]]) -> 
         hit = next((g for g in rest if g["kind"] == w["kind"]
                     and set(g.get("applies_to") or []) == set(w.get("applies_to") or [])
                     and _same_fields({k: v for k, v in g.items() if v is not None},
-                                     {k: v for k, v in w.items() if v is not None}, {})), None)
+                                     {k: v for k, v in w.items() if v is not None},
+                                     _DEFAULTS.get(w["kind"], {}))), None)
         if hit is None:
             return False
         rest.remove(hit)

@@ -55,7 +55,7 @@ QUANTIFIERS = ("every", "each", "all", "both", "any")
 
 #: Words dropped wherever they stand (politeness and manner words that change nothing).
 FILLERS = frozenset({"please", "kindly", "carefully", "gently", "now", "just", "also",
-                     "robot", "ok", "okay"})
+                     "ok", "okay", "thanks", "simply", "slightly", "softly", "neatly"})
 
 
 def color_key(word: str) -> str:
@@ -74,8 +74,12 @@ class Phrase:
         size: "small" / "large" from a size word.
         head: the noun's singular form (a key of the vocabulary), None for "one"/bare colours.
         plural: the noun was plural ("the cubes").
-        count: the number in "of the two bowls".
+        count: the number in "of the two bowls" or "the three blocks".
         quantified: "every", "each", "all" came first.
+        exclude: the phrases after "but" / "except" / "other than" ("all cubes but the blue one").
+        rank: a superlative that picks one candidate: ("near" | "far", reference or None for the
+            robot) from "the cube closest to the plate", or ("left" | "right" | "front" |
+            "back", None) from "the leftmost cube".
     """
 
     text: str
@@ -87,6 +91,8 @@ class Phrase:
     plural: bool = False
     count: int | None = None
     quantified: bool = False
+    exclude: tuple[Phrase, ...] = ()
+    rank: tuple[str, Phrase | None] | None = None
 
 
 @dataclass(frozen=True)
@@ -95,13 +101,24 @@ class Vocabulary:
 
     nouns: dict[str, tuple[str, ...]]
     names: frozenset[str]
+    #: multi-word category nouns as word tuples -> their one-token key ("paper_towel")
+    compounds: dict[tuple[str, ...], str] = field(default_factory=dict)
 
     @classmethod
     def of(cls, scene: Scene) -> Vocabulary:
+        """The built-in synonyms plus the scene's categories; a category of the scene is its own
+        noun ("box" means the scene's boxes when it has some, a cube otherwise)."""
         nouns = dict(SYNONYMS)
-        for e in scene.entities:
-            nouns.setdefault(e.label.category, (e.label.category,))
-        return cls(nouns, frozenset(scene.names))
+        cats = {e.label.category for e in scene.entities}
+        compounds: dict[tuple[str, ...], str] = {}
+        for cat in sorted(cats):
+            key = "_".join(cat.lower().split())
+            nouns[key] = (cat,)
+            parts = tuple(key.split("_"))
+            if len(parts) > 1:
+                compounds[parts] = key
+                compounds[parts[:-1] + (_plural(parts[-1]),)] = _plural(key)
+        return cls(nouns, frozenset(scene.names), compounds)
 
     def singular(self, word: str) -> tuple[str, bool] | None:
         """The noun key for ``word`` and whether it was plural, or None."""
@@ -111,14 +128,111 @@ class Vocabulary:
             return _PLURALS[word], True
         if word.endswith("s") and (word[:-1] in self.nouns or word[:-1] in GENERIC):
             return word[:-1], True
+        if word.endswith("es") and word[:-2] in self.nouns:
+            return word[:-2], True
+        lemma = noun_lemma(word)
+        if lemma != word and (lemma in self.nouns or lemma in GENERIC):
+            return lemma, True
         return None
 
 
-_COUNTS = {"two": 2, "three": 3, "four": 4, "five": 5}
+def _plural(word: str) -> str:
+    return word + ("es" if word.endswith(("s", "x", "sh", "ch")) else "s")
+
+
+def noun_lemma(word: str) -> str:
+    """The singular of ``word`` by lemminflect's noun lemmatizer (``word`` when it has none)."""
+    from lemminflect import getLemma
+
+    got = getLemma(word, upos="NOUN")
+    return got[0] if got else word
+
+
+def verb_lemma(word: str) -> str:
+    """The base form of a verb ("placing", "placed", "puts" -> "place" / "put") by lemminflect."""
+    from lemminflect import getLemma
+
+    got = getLemma(word, upos="VERB")
+    return got[0] if got else word
+
+
+_COUNTS = {"two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8}
+_EDGE_ADJ = {"leftmost": "left", "rightmost": "right", "frontmost": "front", "backmost": "back",
+             "hindmost": "back"}
+_NEAR_ADJ = {"closest": "near", "nearest": "near", "closer": "near", "nearer": "near",
+             "farthest": "far", "furthest": "far", "farther": "far", "further": "far"}
+_ROBOT = (("the", "robot"), ("you",), ("me",), ("us",), ("the", "base"),
+          ("the", "robot", "base"), ("the", "arm"))
+_EXCEPT = (("except", "for"), ("except",), ("but", "not"), ("but",), ("other", "than"),
+           ("apart", "from"), ("besides",), ("save", "for"), ("excluding",), ("not", "counting"))
+
+
+def _at(words: Sequence[str], j: int, seq: tuple[str, ...]) -> bool:
+    return tuple(words[j:j + len(seq)]) == seq
+
+
+def _postmodifiers(words: Sequence[str], j: int, vocab: Vocabulary,
+                   ph: Phrase) -> tuple[Phrase, int]:
+    """Read "that is closest to X" / "nearest the robot" / "but the blue one" after a noun."""
+    n = len(words)
+    k = j
+    for lead in (("that", "is"), ("which", "is"), ("that", "are"), ("which", "are")):
+        if _at(words, k, lead) and k + 2 < n and words[k + 2] in _NEAR_ADJ:
+            k += 2
+            break
+    if k < n and words[k] in _NEAR_ADJ and ph.rank is None:
+        how = _NEAR_ADJ[words[k]]
+        k += 1
+        if k < n and words[k] in ("to", "from"):
+            k += 1
+        elif k + 1 < n and words[k] == "away" and words[k + 1] == "from":
+            k += 2
+        robot = next((r for r in _ROBOT if _at(words, k, r)), None)
+        if robot is not None and not (robot == ("the", "robot") and _at(words, k + 2, ("'s",))):
+            ph = Phrase(**{**ph.__dict__, "rank": (how, None)})
+            j = k + len(robot)
+        else:
+            got = read_phrase(words, k, vocab, _inner=True)
+            if got is not None:
+                ph = Phrase(**{**ph.__dict__, "rank": (how, got[0])})
+                j = got[1]
+    if ph.plural or ph.quantified:
+        for ex in _EXCEPT:
+            if not _at(words, j, ex):
+                continue
+            k = j + len(ex)
+            excluded: list[Phrase] = []
+            while True:
+                got = read_phrase(words, k, vocab, bare_colors=True, _inner=True)
+                if got is None:
+                    break
+                excluded.append(got[0])
+                k = got[1]
+                if k + 1 < n and words[k] in ("and", "or", ",") and read_phrase(
+                        words, k + 1, vocab, bare_colors=True, _inner=True) is not None:
+                    k += 1
+                    continue
+                break
+            if excluded:
+                ph = Phrase(**{**ph.__dict__, "exclude": tuple(excluded)})
+                j = k
+            break
+    return ph, j
 
 
 def read_phrase(words: Sequence[str], i: int, vocab: Vocabulary,
-                *, bare_colors: bool = False) -> tuple[Phrase, int] | None:
+                *, bare_colors: bool = False, _inner: bool = False) -> tuple[Phrase, int] | None:
+    got = _read_phrase(words, i, vocab, bare_colors=bare_colors)
+    if got is None or _inner:
+        return got
+    ph, j = got
+    if ph.pronoun is not None or ph.name is not None:
+        return got
+    return _postmodifiers(words, j, vocab, ph)
+
+
+def _read_phrase(words: Sequence[str], i: int, vocab: Vocabulary,
+                 *, bare_colors: bool = False) -> tuple[Phrase, int] | None:
     """Read a noun phrase at ``words[i]``; returns (phrase with ``text`` unset, end) or None.
 
     Args:
@@ -169,25 +283,38 @@ def read_phrase(words: Sequence[str], i: int, vocab: Vocabulary,
         got = vocab.singular(words[k]) if k < n else None
         if got is not None and got[1]:
             return Phrase("", size=SIZE_WORDS[words[j]], head=got[0], count=count), k + 1
+    count = None
+    if j > i and j + 1 < n and (words[j] in _COUNTS or words[j].isdigit()) \
+            and words[j - 1] in ("the", "all", "both"):
+        count = _COUNTS.get(words[j]) or int(words[j])
+        j += 1
     colors: list[str] = []
     size = None
-    while j < n and (words[j] in COLORS or words[j] in SIZE_WORDS):
+    rank = None
+    while j < n and (words[j] in COLORS or words[j] in SIZE_WORDS or words[j] in _EDGE_ADJ
+                     or (words[j] in _NEAR_ADJ and j + 1 < n and vocab.singular(words[j + 1]))):
         if words[j] in COLORS:
             colors.append(color_key(words[j]))
+        elif words[j] in _EDGE_ADJ:
+            rank = (_EDGE_ADJ[words[j]], None)
+        elif words[j] in _NEAR_ADJ:
+            rank = (_NEAR_ADJ[words[j]], None)
         else:
             size = SIZE_WORDS[words[j]]
         j += 1
         if j + 1 < n and words[j] == "-" and words[j + 1] in ("coloured", "colored"):
             j += 2
-    if j < n and words[j] in ("one", "ones") and (colors or size):
+    if j < n and words[j] in ("one", "ones") and (colors or size or rank):
         return Phrase("", colors=tuple(colors), size=size, plural=words[j] == "ones",
-                      quantified=quantified), j + 1
+                      quantified=quantified, rank=rank), j + 1
     got = vocab.singular(words[j]) if j < n else None
     if got is not None:
+        if count is not None and not got[1]:
+            return None
         return Phrase("", colors=tuple(colors), size=size, head=got[0], plural=got[1],
-                      quantified=quantified), j + 1
-    if bare_colors and colors and j > i:
-        return Phrase("", colors=tuple(colors), size=size), j
+                      quantified=quantified or count is not None, count=count, rank=rank), j + 1
+    if bare_colors and colors and j > i and count is None:
+        return Phrase("", colors=tuple(colors), size=size, rank=rank), j
     return None
 
 
@@ -297,6 +424,11 @@ def resolve(phrase: Phrase, scene: Scene, vocab: Vocabulary, ctx: Context, *,
             cands = _extreme(cands, phrase.size)
         elif len(cands) > 1:
             cands = []
+    for ex in phrase.exclude:
+        gone = set(resolve(ex, scene, vocab, ctx, plural_ok=True, pool=of_kind))
+        cands = [e for e in cands if e.name not in gone]
+    if phrase.rank is not None and len(cands) > 1:
+        cands = _ranked(cands, phrase, scene, vocab, ctx)
     if phrase.count is not None and len(of_kind) != phrase.count:
         raise EntityReferenceError(
             f"'{text}' speaks of {phrase.count} {kind}s, but the scene has {len(of_kind)}: "
@@ -312,6 +444,29 @@ def resolve(phrase: Phrase, scene: Scene, vocab: Vocabulary, ctx: Context, *,
             f"'{text}' is ambiguous: it matches {len(cands)} entities: {listing(cands)}; "
             f"{_tell_apart(cands, kind)}", phrase=text, candidates=tuple(e.name for e in cands))
     return tuple(e.name for e in cands)
+
+
+def _ranked(cands: Sequence[Entity], phrase: Phrase, scene: Scene, vocab: Vocabulary,
+            ctx: Context) -> list[Entity]:
+    """The one candidate a superlative picks (scene poses; the robot's base is the origin)."""
+    how, ref = phrase.rank
+    if how in ("near", "far"):
+        if ref is None:
+            origin: tuple[float, ...] = (0.0, 0.0)
+        else:
+            got = resolve(ref, scene, vocab, ctx)
+            origin = scene.get(got[0]).position[:2]
+            cands = [e for e in cands if e.name != got[0]]
+        keys = [((e.position[0] - origin[0]) ** 2 + (e.position[1] - origin[1]) ** 2) ** 0.5
+                for e in cands]
+        sign = 1.0 if how == "near" else -1.0
+    else:
+        axis = 0 if how in ("left", "right") else 1
+        keys = [e.position[axis] for e in cands]
+        sign = 1.0 if how in ("left", "front") else -1.0
+    best = min(sign * k for k in keys)
+    hits = [e for e, k in zip(cands, keys) if abs(sign * k - best) < 1e-9]
+    return hits if len(hits) == 1 else list(cands)
 
 
 def _tell_apart(cands: Sequence[Entity], kind: str) -> str:

@@ -173,4 +173,4 @@
 - [t159, kitchen, "Hover 10 cm above the cutting board for 2 seconds.", "hover cutting_board 10 {hold 2}"]
 - [t160, kitchen, "Put the paper towel on the cutting board, never lifting it higher than 18 cm.", "P paper_towel cutting_board || {maxh 18}"]
 - [t161, kitchen, "Put the block in the white bowl.", "P green_block white_bowl"]
-- [t162, kitchen, "Put the dish rack on the cutting board.", "!entity"]
+- [t162, kitchen, "Put the dish rack on the cutting board.", "!unmapped:rack"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from stepstl.planner import quantities as q
-from stepstl.planner.lexicon import Phrase, read_phrase
+from stepstl.planner.lexicon import Phrase, read_phrase, verb_lemma
 from stepstl.planner.rules.reader import Reader
 from stepstl.planner.rules.tokens import SENTENCE_END
 from stepstl.planner.rules.tree import Choice, Clause, Relation
@@ -16,12 +16,18 @@ from stepstl.planner.rules.words import (
     GRIPPER,
     HOME,
     KNOWN_VERBS,
+    LINKS,
+    NOT_VERBS,
+    ORDER_WORDS,
     ORDERS,
     PARTIAL,
     PICK_VERBS,
     PLACE_VERBS,
     PUSH_VERBS,
+    SO_THAT,
     SORT_WORDS,
+    WANT,
+    WHICHEVER,
 )
 
 
@@ -32,11 +38,14 @@ class ClauseParser(Reader):
     def clause(self, previous: Clause | None) -> Any:
         self.take("can you", "could you", "would you", "i want you to", "go ahead and",
                   "make sure to", "try to", "you should", "first", "firstly", "then", "either")
+        self.wanted = bool(self.take(*WANT))
         start = self.i
         negated = bool(self.take("do not", "never"))
         c = self._clause(self.i, previous)
         if c is None:
             return None
+        if isinstance(c, Choice) and self.take(*WHICHEVER):
+            c.nearest = True
         if negated:
             for alt in ([c] if isinstance(c, Clause) else [a[0] for a in c.alternatives]):
                 alt.negated = True
@@ -52,6 +61,17 @@ class ClauseParser(Reader):
         w = self.peek()
         if w in GERUNDS:  # "while putting the red cube ..."
             w = self.w[self.i] = GERUNDS[w]
+        elif w is not None and w not in KNOWN_VERBS and w not in NOT_VERBS and w.isalpha():
+            lemma = verb_lemma(w)  # "placing", "relocates", "lowered" -> the base form
+            if lemma in KNOWN_VERBS:
+                w = self.w[self.i] = lemma
+        if w in ("release", "let") or (w in ("drop",) and self.peek(1) in ("it", "them")
+                                       and self.peek(2) in BOUNDARY + (None,)):
+            return self._release(start)
+        if w in ("keep", "hold") and self.peek(1) not in ("it", "them", "still", "there"):
+            got = self._carry_over(start)
+            if got is not None:
+                return got
         if w in ("build", "make", "form", "construct") and self.peek(1) in ("a", "the") \
                 and self.peek(2) in ("tower", "stack", "pile"):
             self.i += 3
@@ -112,13 +132,17 @@ class ClauseParser(Reader):
             if not objs:
                 return self._fail(start)
             self.take("up", "down", "over")
+            self.take(*SO_THAT)
             rels = self.relations() or self._resync()
             if rels:
-                return self._alternatives(start, "place", objs, rels)
+                return self._alternatives(start, "place", objs, rels, self._order())
             if picky:
                 return Clause("pick", "", start, objects=tuple(objs))
             return self._fail(start, f"'{self.text(start, self.i)}' does not say where to",
                               at=self.i)
+        subject = self._subject_first(start)
+        if subject is not None:
+            return subject
         # no verb: reuse the last one ("..., then the red cube on the green cube")
         if previous is not None and previous.kind in ("place", "push", "stack"):
             objs = self.phrases(bare_colors=True)
@@ -129,6 +153,83 @@ class ClauseParser(Reader):
                     return self._alternatives(start, kind, objs, rels)
             self.i = start
         return self._fail(start)
+
+    def _order(self) -> tuple[Any, ...] | None:
+        """ "one by one, largest first" / "one at a time, starting with the blue one"."""
+        save = self.i
+        self.take(",")
+        if not self.take("one by one", "one at a time", "one after another",
+                         "one after the other", "individually", "in turn"):
+            self.i = save
+            return None
+        order: tuple[Any, ...] = ("stated",)
+        save = self.i
+        self.take(",")
+        self.take("the")
+        got = self.take(*ORDER_WORDS)
+        if got is not None and self.take("first", "one first", "ones first"):
+            return ORDER_WORDS[got]
+        self.i = save
+        self.take(",")
+        if self.take("starting with", "beginning with", "first", "starting from"):
+            ph = self.phrase(bare_colors=True)
+            if ph is not None:
+                return ("first", ph)
+        self.i = save
+        return order
+
+    def _subject_first(self, start: int) -> Any:
+        """ "The green cube should finish in the tray", "the mug goes next to the bowl", "I'd
+        like the cube moved to the tray": a subject, linking words, then where it goes."""
+        save = self.i
+        got = read_phrase(self.w, self.i, self.vocab, bare_colors=True)
+        if got is None:
+            return None
+        objs = self.phrases(bare_colors=True)
+        links = 0
+        while not self.end() and (self.peek() in LINKS or self._verb_form(self.peek())):
+            if self.peek() == "to" and not (self.peek(1) in LINKS
+                                            or self._verb_form(self.peek(1) or "")):
+                break  # "moved to the tray": "to" starts the relation
+            self.i += 1
+            links += 1
+        if not objs or not (links or self.wanted):
+            self.i = save
+            return None
+        rels = self.relations()
+        if not rels:
+            self.i = save
+            return None
+        return self._alternatives(start, "place", objs, rels, self._order())
+
+    @staticmethod
+    def _verb_form(word: str) -> bool:
+        return word.isalpha() and word not in NOT_VERBS and verb_lemma(word) in PLACE_VERBS
+
+    def _release(self, start: int) -> Any:
+        """ "release it" / "let go of it" / "drop it": put the held object down where the
+        gripper hovers."""
+        self.i += 1
+        self.take("go of", "go", "of")
+        objs = self.phrases() if self.peek() not in BOUNDARY else []
+        self.take("go", "down")
+        if not (self.end() or self.peek() in BOUNDARY):
+            self.i = start
+            return None
+        return Clause("release", "", start, objects=tuple(objs))
+
+    def _carry_over(self, start: int) -> Any:
+        """ "keep the red cube above the bowl (for 2 s)": pick it and hover over the bowl."""
+        self.i += 1
+        objs = self.phrases()
+        if len(objs) != 1 or not self.take("above", "over"):
+            self.i = start
+            return None
+        target = self.phrase()
+        if target is None:
+            self.i = start
+            return None
+        return Clause("carry_over", "", start, objects=tuple(objs), chain=(target,))
 
     def _resync(self) -> list[Relation]:
         """Skip unknown words before a relation ("put the cube hastily in the bowl")."""
@@ -187,8 +288,9 @@ class ClauseParser(Reader):
         return self._choice(start, alts, [r.text for r in rels])
 
     def _alternatives(self, start: int, kind: str, objs: list[Phrase],
-                      rels: list[Relation]) -> Any:
-        alts = [Clause(kind, "", start, objects=tuple(objs), relation=r) for r in rels]
+                      rels: list[Relation], order: tuple[Any, ...] | None = None) -> Any:
+        alts = [Clause(kind, "", start, objects=tuple(objs), relation=r, order=order)
+                for r in rels]
         return self._choice(start, alts, [r.text for r in rels])
 
     def _choice(self, start: int, alts: list[Clause], labels: list[str]) -> Any:

@@ -12,7 +12,7 @@ from stepstl.planner import quantities as q
 from stepstl.planner.lexicon import listing, resolve
 from stepstl.planner.rules.placing import Placer
 from stepstl.planner.rules.state import State, annotate, entity_words
-from stepstl.planner.rules.tree import Choice, Clause, Condition, Item
+from stepstl.planner.rules.tree import Choice, Clause, Condition, Item, Once
 from stepstl.skills.catalog import CONSTRAINT_KINDS
 from stepstl.world.scene import Role
 
@@ -32,6 +32,24 @@ _TIME_FIELDS = {"time_window": ("start", "end"), "deadline": ("by",), "not_befor
 
 class Builder(Placer):
     """Pass 4: grounds the parse tree in the scene, one path per choice of alternatives."""
+
+    def nearest_first(self, choice: Choice, st: State) -> Choice:
+        """ "A or B, whichever is closer": the alternatives by the distance from the object (or
+        the gripper) to their reference, nearest first (stated order on a tie)."""
+        keyed = []
+        for k, alt in enumerate(choice.alternatives):
+            c = alt[0] if alt and isinstance(alt[0], Clause) else None
+            dist = math.inf
+            if c is not None and c.relation is not None:
+                ctx = st.ctx.copy()
+                here = (st.poses[self.one(c.objects[0], st, ctx)] if c.objects
+                        else self.scene.platform.home)
+                ref = st.poses[self.one(c.relation.refs[0], st, ctx)]
+                dist = math.dist(here[:2], ref[:2])
+            keyed.append((dist, k))
+        keyed.sort()
+        return Choice(choice.text, [choice.alternatives[k] for _, k in keyed],
+                      [choice.labels[k] for _, k in keyed])
 
     def accepts(self, skill: str, kind: str) -> bool:
         """Whether ``skill`` takes a ``kind`` constraint (catalog, else :data:`PENDING_KINDS`)."""
@@ -124,8 +142,18 @@ class Builder(Placer):
             self.pick(st, names[0])
         elif k in ("place", "push"):
             ctx = st.ctx.copy()
-            for obj in self.objects(clause.objects, st):
+            for obj in self.ordered(clause, self.objects(clause.objects, st), st):
                 self.put(st, clause, obj, ctx)
+        elif k == "carry_over":
+            obj = self.objects(clause.objects, st)[0]
+            target = self.one(clause.chain[0], st)
+            if st.held != obj:
+                self.pick(st, obj)
+            self.add(st, "hover", {"target": target}, f"hold {entity_words(obj)} above "
+                     f"{entity_words(target)}")
+            st.over = target
+        elif k == "release":
+            self.release(clause, st)
         elif k == "stack":
             self.stack_chain(st, clause)
         elif k == "sort":
@@ -139,6 +167,7 @@ class Builder(Placer):
                 params["height"] = clause.value
                 words = f"{q.metres_text(clause.value)} above"
             self.add(st, "hover", params, f"hover {words} {entity_words(target)}")
+            st.over = target
         elif k == "move_to":
             rel = clause.relation
             if rel.kind in ("to", "on", "in"):
@@ -281,8 +310,21 @@ class Builder(Placer):
             st2 = st.copy()
             self.realize(head, st2)
             yield from self.expand(rest, st2)
+        elif isinstance(head, Once):
+            st2 = st.copy()
+            truth, why = self.holds(head.condition, st2)
+            now: list[Any] = []
+            if not truth:
+                if head.achieve is None:
+                    raise PlannerError(
+                        f"'once {head.condition.text}' never becomes true with this plan ({why}); "
+                        "say what to do to make it true, or use 'if'")
+                now = [head.achieve]
+            yield from self.expand(now + head.then + rest, st2)
         elif isinstance(head, Choice):
             rejected: list[str] = []
+            if head.nearest:
+                head = self.nearest_first(head, st)
             n = len(head.alternatives)
             for k, alt in enumerate(head.alternatives):
                 note = f"'{head.labels[k]}' chosen, alternative {k + 1} of {n} in '{head.text}'"

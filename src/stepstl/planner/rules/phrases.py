@@ -26,6 +26,8 @@ _SU = _alt(q.SPEED_UNITS)
 _TRAIL = (r"(?: (?:from now|from the start|after the start|after starting|have passed|has passed"
           r"|have elapsed|has elapsed|into the task|at the latest|or less|or sooner|or more"
           r"|or later|in total|of the start|of starting))?")
+_ANCHOR = (r"(?:from now|from the start|after the start|after starting|into the task"
+           r"|after you start|of the start|of starting)")
 _SCOPE = (r"throughout(?: the (?:whole |entire )?(?:task|motion))?|at all times|the whole time"
           r"|all the time|the entire time|during the whole task|always")
 _AV_VERB = (
@@ -64,8 +66,9 @@ class Extractor:
         names = _alt(sorted(vocab.names))
         one = (rf"(?:the )?(?:{_alt(SIZE_WORDS)}) of the (?:\w+ )?(?:{hd})"
                rf"|(?:(?:the|a|an|any|all the|all|both|every|each) )?(?:(?:{adj}) )*(?:{hd})"
-               rf"|(?:{names})|it|them")
+               rf"|(?:the )?(?:{names})|it|them")
         self.ents = rf"(?:{one})(?:(?: ,(?: and| or)?| and| or) (?:{one}))*"
+        self.one_entity = one
 
     def text_of(self, a: int, b: int) -> str:
         return self.instruction[self.toks[a].start:self.toks[b - 1].end]
@@ -137,6 +140,7 @@ class Extractor:
             self.protect(a, b)
             waits.append((a, b))
         ents = self.ents
+        one_entity = self.one_entity
         sc = rf"(?P<s1>(?:{_SCOPE})(?: ,)? )?"
         sc2 = rf"(?P<s2> (?:, )?(?:{_SCOPE}))?"
         pre = r"(?P<pre>(?:while|and|but|all while) )?"
@@ -192,6 +196,81 @@ class Extractor:
                                   {"max_speed": SLOW / 2 if m.group("very") else SLOW},
                                   (), t, fglob(m)))
 
+        def height(kind):
+            def make(m, starts, text):
+                v, u = num(m.group("h"))
+                return Item(kind, {"height": q.length(v, u)}, (), text, fglob(m))
+            return make
+
+        lift = (r"(?:lift|lifting|lifts|raise|raising|raises|carry|carrying|move|moving|bring"
+                r"|bringing|take|taking)")
+        self.consume(
+            rf"{sc}{pre}(?:(?:never|do not|not|without) {lift}(?: it| them)? (?:any )?"
+            rf"(?:higher than|more than|above|over)"
+            rf"|(?:keep|keeping|hold|holding)(?: it| them)? (?:below|under|lower than|no higher "
+            rf"than|at most)|(?:staying|stay|remaining|remain) (?:below|under|lower than)"
+            rf"|no higher than|at a height of at most) (?P<h>{_NUM} (?:{_LU}))"
+            rf"(?: (?:high|above the table|off the table|in height|up))?{sc2}",
+            height("max_height"))
+        self.consume(
+            rf"{sc}{pre}(?:at most|no more than|not more than) (?P<h>{_NUM} (?:{_LU})) "
+            rf"(?:high|above the table|off the table|in height){sc2}", height("max_height"))
+        self.consume(
+            rf"{sc}{pre}{lift}(?: it| them)? (?:up )?(?:by )?(?:at least|a minimum of|no less than"
+            rf"|not less than) (?P<h>{_NUM} (?:{_LU}))"
+            rf"(?: (?:high|above the table|off the table|up|into the air))?{sc2}",
+            height("min_lift"))
+
+        def band(m, starts, text):
+            lo = hi = None
+            g = m.groupdict()
+            if g.get("lo"):
+                v, u = num(m.group("lo"))
+                lo = q.length(v, u)
+            if g.get("hi"):
+                v, u = num(m.group("hi"))
+                hi = q.length(v, u)
+            if g.get("a"):
+                u = m.group("u")
+                lo, hi = q.length(float(m.group("a")), u), q.length(float(m.group("b")), u)
+            return Item("distance_band", {"min": lo, "max": hi},
+                        self.phrases(m, "ents", starts), text)
+
+        one_ent = rf"(?P<ents>{one_entity})"
+        # not in a condition ("if the mug is within 30 cm of the stove")
+        lead = (r"(?<!is )(?<!are )(?<!not )"
+                r"(?:(?:but|and|while|ending|ending up|ends up|so that it is|so it is) )?")
+        self.consume(
+            rf"{lead}(?:no closer than|not closer than|no nearer than|at least) "
+            rf"(?P<lo>{_NUM} (?:{_LU})) (?:away )?(?:to|from) {one_ent}", band)
+        self.consume(
+            rf"{lead}(?:no farther than|no further than|not farther than|not further than"
+            rf"|at most|no more than|within) (?P<hi>{_NUM} (?:{_LU})) (?:away )?(?:from|of) "
+            rf"{one_ent}", band)
+        self.consume(
+            rf"{lead}between (?P<a>{_NUM}) (?:and|to) (?P<b>{_NUM}) (?P<u>{_LU}) (?:away )?from "
+            rf"{one_ent}", band)
+
+        def region(m, starts, text):
+            def axis(a: str) -> list[float | None] | None:
+                if not m.groupdict().get(a + "lo"):
+                    return None
+                u = m.group(a + "u")
+                lo = float(m.group(a + "lo")) * (-1 if m.group(a + "nlo") else 1)
+                hi = float(m.group(a + "hi")) * (-1 if m.group(a + "nhi") else 1)
+                return [q.length(lo, u), q.length(hi, u)]
+            return Item("region", {"x": axis("x") or [None, None], "y": axis("y") or [None, None]},
+                        (), text)
+
+        def rng(a: str) -> str:
+            return (rf"{a} (?:between|from|in) (?P<{a}nlo>- )?(?P<{a}lo>{_NUM})(?: (?:{_LU}))? "
+                    rf"(?:and|to|-) (?P<{a}nhi>- )?(?P<{a}hi>{_NUM}) (?P<{a}u>{_LU})")
+
+        lead = (r"(?:(?:with|keeping it|keeping|so that|where|somewhere with|in the region"
+                r"|inside the region|within the region|at) (?:its )?)?")
+        self.consume(rf"{lead}{rng('x')}(?: and (?:with |its )?{rng('y')})?", region)
+        self.consume(rf"{lead}{rng('y')}", region)
+
         def hold(m, starts, text):
             v, u = num(m.group("d"))
             return Item("hold_for", {"duration": q.duration(v, u)}, (), text)
@@ -210,6 +289,8 @@ class Extractor:
             rf"(?:within|in|between|from|during|somewhere between|at some point between) "
             rf"(?:the )?(?P<a>{_NUM})(?: (?:{_TU}))? (?:to|and|-) (?P<b>{_NUM}) (?P<u>{_TU})"
             rf"{_TRAIL}", window)
+        self.consume(  # "3 to 6 s from now", "5-8 s into the task"
+            rf"(?P<a>{_NUM})(?: (?:{_TU}))? (?:to|-) (?P<b>{_NUM}) (?P<u>{_TU}) {_ANCHOR}", window)
 
         def timed(kind, key):
             def make(m, starts, text):
@@ -222,7 +303,8 @@ class Extractor:
             rf"|not until|only after|after|at the earliest at|at the earliest after|at least)"
             rf" (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("not_before", "after"))
         self.consume(
-            rf"(?:within the first|within|in under|in less than|in at most|in no more than"
+            rf"(?:within the first|during the first|in the first|within|in under|in less than"
+            rf"|in at most|in no more than|in fewer than|before the first"
             rf"|no later than|not later than|at the latest by|at the latest at|by|before"
             rf"|at most|under|in) (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("deadline", "by"))
         # release the protected spans so the clause parser sees their words

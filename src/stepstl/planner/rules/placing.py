@@ -92,6 +92,9 @@ class Placer:
             a, b = st.poses[ref], st.poses[other]
             off = [(b[0] - a[0]) / 2, (b[1] - a[1]) / 2, 0.0]
             return off, ref, f"between {entity_words(ref)} and {entity_words(other)}"
+        if rel.kind == "offset":
+            dx, dy = rel.offset
+            return [dx, dy, 0.0], ref, f"{rel.text.split(' of ')[0]} of {entity_words(ref)}"
         d = rel.distance if rel.distance is not None else self.side_gap(ref, subject)
         if rel.kind == "next":
             return self._next_to(ref, subject, d, st)
@@ -158,6 +161,47 @@ class Placer:
             return
         off, ref, words = self.offset(rel, st, obj, ctx)
         self.goal(st, push, obj, ref, off, f"{verb} {entity_words(obj)} {words}")
+
+    def ordered(self, clause: Clause, names: list[str], st: State) -> list[str]:
+        """The objects of a "one by one, largest first" clause in the order it asks for."""
+        order = clause.order
+        if order is None or order[0] == "stated" or len(names) < 2:
+            return names
+        if order[0] == "size":
+            sign = -1.0 if order[1] == "large" else 1.0
+            return sorted(names, key=lambda n: (sign * self.scene.get(n).geometry.radius,
+                                                sign * self.scene.get(n).geometry.height))
+        if order[0] == "axis":
+            return sorted(names, key=lambda n: order[2] * st.poses[n][order[1]])
+        pool = [self.scene.get(n) for n in names]
+        first = resolve(order[1], self.scene, self.vocab, st.ctx, pool=pool)
+        return [n for n in names if n in first] + [n for n in names if n not in first]
+
+    def release(self, clause: Clause, st: State) -> None:
+        """ "release it" / "drop it": the held object goes down on what the gripper is over."""
+        names = self.objects(clause.objects, st) if clause.objects else (
+            [st.held] if st.held else [])
+        if not names or st.held != names[0]:
+            raise FormalizationError(
+                f"'{clause.text}': nothing is held to let go of; pick it up or say where to "
+                "put it ('put it in the tray')", instruction=self.request.instruction,
+                unmapped=(clause.text,))
+        if st.over is None:
+            raise FormalizationError(
+                f"'{clause.text}' does not say where to put {entity_words(names[0])} down; "
+                "hold it above something first or say where ('drop it in the tray')",
+                instruction=self.request.instruction, unmapped=(clause.text,))
+        obj, ref = names[0], st.over
+        role = self.scene.get(ref).role
+        if role is Role.MANIPULATED:
+            self.add(st, "stack", {"object": obj, "base": ref},
+                     f"stack {entity_words(obj)} on {entity_words(ref)}")
+            st.targets.append((len(st.drafts) - 1, obj, tuple(st.poses[ref][:2])))
+            self.rest(st, obj, st.poses[ref][:2], ref)
+            return
+        self.goal(st, False, obj, ref, [0.0, 0.0, 0.0],
+                  f"put {entity_words(obj)} down on {entity_words(ref)}",
+                  on=ref if role is not Role.OBSTACLE else None)
 
     def inside(self, ref: str, off: Sequence[float], words: str) -> None:
         """Raise when ``ref`` + ``off`` (table plane) leaves the workspace, as validation would."""

@@ -13,8 +13,8 @@ from stepstl.planner.rules.grounding import Builder
 from stepstl.planner.rules.phrases import Extractor
 from stepstl.planner.rules.sequence import Parser
 from stepstl.planner.rules.state import State
-from stepstl.planner.rules.tokens import tokenize
-from stepstl.planner.rules.tree import Choice, Cond, Item
+from stepstl.planner.rules.tokens import drop_fillers, merge_compounds, tokenize
+from stepstl.planner.rules.tree import Choice, Cond, Item, Once
 from stepstl.skills.catalog import CONSTRAINT_KINDS
 from stepstl.spec import validate
 from stepstl.spec.schema import TaskSpec
@@ -87,7 +87,7 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
     text = request.instruction
     scene = request.scene
     vocab = Vocabulary.of(scene)
-    toks = tokenize(text)
+    toks = merge_compounds(drop_fillers(tokenize(text)), vocab.compounds)
     ex = Extractor(toks, text, vocab)
     ex.run()
     parser = Parser(text, toks, ex.used, ex.items, vocab, listing(scene.entities))
@@ -192,6 +192,8 @@ def _has_choice(steps: list[Any]) -> bool:
             return True
         if isinstance(s, Cond) and (_has_choice(s.then) or _has_choice(s.otherwise)):
             return True
+        if isinstance(s, Once) and _has_choice(s.then):
+            return True
     return False
 
 
@@ -214,7 +216,7 @@ def _scope(parser: Parser) -> list[Item]:
         owners = [c for c in clauses if c.start < j <= c.end]
         leading = not owners and j <= first_start
         trailing = not owners and j > last_end
-        if not item.timing and (item.forced_global or single or leading or trailing):
+        if not item.goal_only and (item.forced_global or single or leading or trailing):
             globals_.append(item)
             continue
         if not owners:

@@ -12,6 +12,21 @@ from stepstl.planner.rules.tokens import Tok
 from stepstl.planner.rules.tree import Clause, Item, Relation
 from stepstl.planner.rules.words import STRUCTURE, VERBS_AFTER_AND
 
+_EGO_LEFT = ("to the robot 's left of", "to the robot 's left", "on the robot 's left of",
+             "to your left of", "on your left of", "to your left", "to my left of",
+             "on the robot 's left side of")
+_EGO_RIGHT = ("to the robot 's right of", "to the robot 's right", "on the robot 's right of",
+              "to your right of", "on your right of", "to your right", "to my right of",
+              "on the robot 's right side of")
+_CLOSER = ("closer to you than", "nearer to you than", "closer to the robot than",
+           "nearer to the robot than", "closer to me than", "nearer to me than", "closer than",
+           "nearer than", "toward you from", "towards you from", "toward the robot from",
+           "towards the robot from")
+_FARTHER = ("further away than", "farther away than", "further from you than",
+            "farther from you than", "further from the robot than", "farther from the robot than",
+            "further back than", "farther back than", "further than", "farther than",
+            "away from you from", "further away from you than", "farther away from you than")
+
 
 class Reader:
     """The words left after pass 2 and the readers of the clause parser's pieces."""
@@ -113,24 +128,85 @@ class Reader:
         self.i += 2
         return q.duration(float(w0), w1)
 
+    def direction(self) -> str | None:
+        """left / right / front / behind from the words at the cursor (with their "of"), else
+        None. Egocentric forms: "to your left of", "to the robot's right of", "closer to you
+        than" (front: toward the robot, -y), "further away than" / "forward of" (behind, +y)."""
+        if self.take(*_EGO_LEFT):
+            return "left"
+        if self.take(*_EGO_RIGHT):
+            return "right"
+        if self.take(*_CLOSER):
+            return "front"
+        if self.take(*_FARTHER):
+            return "behind"
+        if self.take("to the left", "on the left", "to the left - hand side", "left", "leftward",
+                     "on the left side of", "to the left side of", "at the left side of"):
+            self.take("of", "from", "side of", "- hand side of")
+            return "left"
+        if self.take("to the right", "on the right", "right", "rightward", "on the right side of",
+                     "to the right side of", "at the right side of"):
+            self.take("of", "from", "side of", "- hand side of")
+            return "right"
+        if self.take("in front of", "to the front of", "on the near side of", "at the near side of",
+                     "on the front side of", "at the front of", "before"):
+            return "front"
+        if self.take("behind", "in back of", "at the back of", "to the back of",
+                     "on the far side of", "at the far side of", "on the back side of",
+                     "forward of", "ahead of", "beyond"):
+            return "behind"
+        return None
+
+    def _side_of(self, start: int) -> Relation | None:
+        """ "on the mug's far side" / "at the tray's left edge": a side of a possessed entity."""
+        save = self.i
+        if not self.take("on", "at", "to", "by"):
+            return None
+        got = read_phrase(self.w, self.i, self.vocab)
+        if got is None or got[1] >= len(self.w) or self.w[got[1]] != "'s":
+            self.i = save
+            return None
+        ph = Phrase(**{**got[0].__dict__, "text": self.text(self.i, got[1])})
+        self.i = got[1] + 1
+        side = self.peek()
+        kind = {"far": "behind", "back": "behind", "rear": "behind", "near": "front",
+                "front": "front", "left": "left", "right": "right"}.get(side or "")
+        if kind is None or self.peek(1) not in ("side", "edge", "end"):
+            self.i = save
+            return None
+        self.i += 2
+        return Relation(kind, (ph,), None, self.text(start, self.i))
+
     def relation(self, *, gripper: bool = False) -> Relation | None:
         start = self.i
         d = self.distance()
         kind = None
         self.take("just", "directly")
+        if d is None:
+            side = self._side_of(start)
+            if side is not None:
+                return side
         if self.peek() == "right" and self.peek(1) in ("next", "beside", "behind", "in", "above",
                                                         "on", "over", "between"):
             self.i += 1
-        if self.take("to the left", "on the left", "to the left - hand side", "left", "leftward"):
-            kind = "left"
-            self.take("of", "from", "side of", "- hand side of")
-        elif self.take("to the right", "on the right", "right", "rightward"):
-            kind = "right"
-            self.take("of", "from", "side of", "- hand side of")
-        elif self.take("in front of", "to the front of", "before"):
-            kind = "front"
-        elif self.take("behind", "in back of", "at the back of", "to the back of"):
-            kind = "behind"
+        kind = self.direction()
+        if kind is not None:
+            if d is not None and self.at("and") and q.is_number(self.peek(1) or ""):
+                save = self.i
+                self.i += 1
+                d2 = self.distance()
+                kind2 = self.direction() if d2 is not None else None
+                if kind2 is not None and (kind2 in ("left", "right")) != (kind in ("left",
+                                                                                     "right")):
+                    ref = self.phrase()
+                    if ref is not None:
+                        off = {"left": (-1, 0), "right": (1, 0), "front": (0, -1),
+                               "behind": (0, 1)}
+                        dx = off[kind][0] * d + off[kind2][0] * d2
+                        dy = off[kind][1] * d + off[kind2][1] * d2
+                        return Relation("offset", (ref,), None, self.text(start, self.i),
+                                        offset=(dx, dy))
+                self.i = save
         elif self.take("above", "over", "on top of", "onto", "on to", "on", "upon", "atop"):
             kind = "above" if self.w[self.i - 1] in ("above", "over") else "on"
         elif self.take("into", "inside of", "inside", "in"):
@@ -158,6 +234,10 @@ class Reader:
         if ref is None:
             self.i = start
             return None
+        if d is None and self.at(",") and q.is_number(self.peek(1) or "") \
+                and self.peek(2) in q.LENGTH_UNITS and self.peek(3) == "away":
+            self.i += 1  # "to your left of the mug, 5 cm away"
+            d = self.distance()
         return Relation(kind, (ref,), d, self.text(start, self.i))
 
     def relations(self, **kw: Any) -> list[Relation]:

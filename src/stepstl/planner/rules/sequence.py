@@ -5,10 +5,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from stepstl.planner.lexicon import Phrase
 from stepstl.planner.rules.clauses import ClauseParser
 from stepstl.planner.rules.tokens import SENTENCE_END
-from stepstl.planner.rules.tree import Choice, Clause, Cond, Condition
-from stepstl.planner.rules.words import BOUNDARY, SEP_PHRASES
+from stepstl.planner.rules.tree import Choice, Clause, Cond, Condition, Once, Relation
+from stepstl.planner.rules.words import BOUNDARY, KNOWN_VERBS, SEP_PHRASES
 
 
 class Parser(ClauseParser):
@@ -48,6 +49,42 @@ class Parser(ClauseParser):
         return Condition(self.text(start, self.i), subj, kind, rel.refs[0], rel.distance, negated)
 
     # --- the sequence ----------------------------------------------------------------------
+    def _once(self) -> Any:
+        """ "once the red cube is in the tray, X": the condition's place (when the plan leaves
+        it false) and then X, up to the end of the sentence."""
+        cond_start = self.i
+        cond = self.condition()
+        if cond is None or not (self.end() or self.peek() in BOUNDARY):
+            self.i = cond_start
+            self._fail(cond_start, "a condition such as 'the red cube is in the tray'")
+            return Once(Condition("", Phrase(""), "empty"), None, [])
+        achieve = None
+        rel_kind = {"on": "on", "left": "left", "right": "right", "front": "front",
+                    "behind": "behind", "near": "next"}.get(cond.kind)
+        if rel_kind is not None and not cond.negated and cond.ref is not None:
+            achieve = Clause("place", cond.text, cond_start, self.i, objects=(cond.subject,),
+                             relation=Relation(rel_kind, (cond.ref,), cond.distance, cond.text))
+            self.clauses.append(achieve)
+        self.take(",")
+        self.take("then")
+        return Once(cond, achieve, self.sequence(in_if=True))
+
+    def _before(self, last: Clause | None) -> list[Any] | None:
+        """ "before putting X in Y, do Z": Z, then the clause after "before"."""
+        save = self.i
+        self.i += 1
+        self.take("you", "we", "i")
+        first = self.clause(last)
+        if first is None or not self.take(","):
+            self.i = save
+            return None
+        self.take("then")
+        body = self.sequence(in_if=True)
+        if not body:
+            self.i = save
+            return None
+        return body + [first]
+
     def sequence(self, *, in_if: bool = False) -> list[Any]:
         """Steps (clauses, choices, conditionals) up to the end, or, inside an "if", up to the
         end of the sentence or its "otherwise"."""
@@ -69,13 +106,25 @@ class Parser(ClauseParser):
             if self.take(*SEP_PHRASES):
                 separated = True
                 continue
+            if w == "once" or self.at("as soon as"):
+                self.take("once", "as soon as")
+                steps.append(self._once())
+                separated = False
+                continue
+            if w == "before" and not (self.peek(1) or "")[:1].isdigit():
+                got = self._before(last)
+                if got is not None:
+                    steps += got
+                    separated = False
+                    continue
             if w in ("if", "unless", "only") and (w != "only" or self.peek(1) == "if"):
                 self.take("only")
                 self.i += 1
                 negate = w == "unless"
                 cond_start = self.i
                 cond = self.condition()
-                if cond is None or not (self.end() or self.peek() in BOUNDARY + ("otherwise",)):
+                if cond is None or not (self.end() or self.peek() in BOUNDARY + ("otherwise",)
+                                        or self.peek() in KNOWN_VERBS):
                     self.i = cond_start
                     self._fail(cond_start, "a condition such as 'the mug is on the plate'")
                     continue

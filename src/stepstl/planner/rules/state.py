@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from stepstl.planner.lexicon import Context
-from stepstl.planner.rules.tree import Choice, Clause, Cond
+from stepstl.planner.rules.tree import Choice, Clause, Cond, Once
 
 
 @dataclass
@@ -21,10 +21,11 @@ class State:
     skipped: list[str] = field(default_factory=list)
     #: (draft index, object, planned table-plane target) of every place / push / stack
     targets: list[tuple[int, str, tuple[float, float]]] = field(default_factory=list)
+    over: str | None = None  # what the gripper last hovered over ("then release it")
 
     def copy(self) -> State:
         return State(copy.deepcopy(self.drafts), self.held, dict(self.poses), self.ctx.copy(),
-                      list(self.skipped), list(self.targets))
+                      list(self.skipped), list(self.targets), self.over)
 
 
 def entity_words(entity: str) -> str:
@@ -39,7 +40,10 @@ def annotate(steps: list[Any], note: str) -> list[Any]:
             c.notes = s.notes + (note,)
             out.append(c)
         elif isinstance(s, Choice):
-            out.append(Choice(s.text, [annotate(a, note) for a in s.alternatives], s.labels))
+            out.append(Choice(s.text, [annotate(a, note) for a in s.alternatives], s.labels,
+                              s.nearest))
+        elif isinstance(s, Once):
+            out.append(Once(s.condition, s.achieve, annotate(s.then, note)))
         else:
             out.append(Cond(s.condition, annotate(s.then, note), annotate(s.otherwise, note)))
     return out

@@ -15,7 +15,9 @@ _CONTRACTIONS = {
     "don't": ("do", "not"), "doesn't": ("does", "not"), "isn't": ("is", "not"),
     "aren't": ("are", "not"), "can't": ("can", "not"), "won't": ("will", "not"),
     "it's": ("it", "is"), "there's": ("there", "is"), "mustn't": ("must", "not"),
-    "shouldn't": ("should", "not"),
+    "shouldn't": ("should", "not"), "i'd": ("i", "would"), "i'm": ("i", "am"),
+    "we'd": ("we", "would"), "let's": ("let", "us"), "you'd": ("you", "would"),
+    "that's": ("that", "is"), "what's": ("what", "is"), "i'll": ("i", "will"),
 }
 _TOKEN = re.compile(r"\d+(?:\.\d+)?|[a-z][a-z0-9_]*(?:'[a-z]+)?|[^\s\w]|_")
 SENTENCE_END = (".", ";", "!", "?")
@@ -41,19 +43,32 @@ def tokenize(text: str) -> list[Tok]:
             toks += [Tok(part, s, e) for part in _CONTRACTIONS[w]]
         elif w.endswith("n't"):
             toks += [Tok(w[:-3], s, e), Tok("not", s, e)]
+        elif w.endswith("'s"):  # possessive: "the mug's far side"
+            toks += [Tok(w[:-2], s, e - 2), Tok("'s", e - 2, e)]
         else:
             toks.append(Tok(w, s, e))
+    toks = _abbreviation_dots(toks, text)
     words = [t.word for t in toks]
     out: list[Tok] = []
     i = 0
     while i < len(toks):
         got = q.read_number_words(words, i)
+        digits = got is None and q.is_number(words[i])
+        if digits:
+            got = float(words[i]), i + 1
         if got is not None:
             value, j = got
+            word = words[i] if digits else f"{value:g}"
             nxt = words[j] if j < len(words) else ""
             unit_follows = nxt in q.UNIT_WORDS and not (nxt == "in" and words[i] == "one")
-            if unit_follows:
-                out.append(Tok(f"{value:g}", toks[i].start, toks[j - 1].end))
+            if unit_follows and not digits:
+                out.append(Tok(word, toks[i].start, toks[j - 1].end))
+                i = j
+                continue
+            if i > 0 and words[i - 1] == "for" and (nxt == "" or nxt in _CLAUSE_END):
+                # "hold it there for three": a bare count after "for" is seconds
+                out += [Tok(word, toks[i].start, toks[j - 1].end),
+                        Tok("s", toks[j - 1].end, toks[j - 1].end)]
                 i = j
                 continue
         out.append(toks[i])
@@ -73,4 +88,78 @@ def tokenize(text: str) -> list[Tok]:
     return merged
 
 
-__all__ = ["SENTENCE_END", "Tok", "tokenize"]
+_CLAUSE_END = frozenset({".", ",", ";", "!", "?", "then", "and", "before", "after"})
+#: Abbreviated units written with a dot ("2 in. left of", "4 secs.", "3 ft.").
+_DOTTED = frozenset({"in", "ft", "sec", "secs", "min", "mins", "cm", "mm", "m", "s"})
+
+
+def _abbreviation_dots(toks: list[Tok], text: str) -> list[Tok]:
+    """Drop the dot of "2 in. left of ..." (a number, a unit, a dot, then a lower-case word)."""
+    out: list[Tok] = []
+    for k, t in enumerate(toks):
+        if (t.word == "." and 2 <= k < len(toks) - 1 and toks[k - 1].word in _DOTTED
+                and q.is_number(toks[k - 2].word) and text[toks[k + 1].start].islower()):
+            continue
+        out.append(t)
+    return out
+
+
+#: Word sequences that carry no content (politeness, hedges, asides), dropped wherever they stand.
+FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(sorted((tuple(p.split()) for p in (
+    "could you please", "could you", "can you please", "can you", "would you please",
+    "would you", "will you", "would you mind", "i need you to", "i want you to",
+    "i would like you to", "i would love you to", "go ahead and", "make sure to",
+    "make sure that", "make sure", "be sure to", "please make sure", "if you can",
+    "if you could", "if you do not mind", "thank you", "thanks", "ok so", "okay so", "hey",
+    "hi", "hello", "so that is it", "without touching anything else",
+    "without disturbing anything else", "without touching other things", "try to",
+    "for me", "please", "kindly", "carefully", "gently",
+)), key=len, reverse=True))
+#: Hedges dropped before a number ("about 5 cm", "roughly 2 s").
+HEDGES = frozenset({"about", "around", "roughly", "approximately", "approx", "some",
+                    "circa", "nearly", "almost"})
+
+
+def drop_fillers(toks: list[Tok]) -> list[Tok]:
+    """``toks`` without filler phrases and hedges (see :data:`FILLER_PHRASES`, :data:`HEDGES`)."""
+    words = [t.word for t in toks]
+    out: list[Tok] = []
+    i = 0
+    while i < len(toks):
+        hit = next((p for p in FILLER_PHRASES if tuple(words[i:i + len(p)]) == p), None)
+        if hit is not None:
+            i += len(hit)
+            continue
+        if words[i] in HEDGES and i + 1 < len(words) and q.is_number(words[i + 1]):
+            i += 1
+            continue
+        if words[i] == "robot" and (i == 0 or words[i - 1] in (",", "hey", "ok", "okay")) \
+                and (i + 1 >= len(words) or words[i + 1] in (",", ":")):
+            i += 2 if i + 1 < len(words) else 1
+            continue
+        out.append(toks[i])
+        i += 1
+    return out
+
+
+def merge_compounds(toks: list[Tok], compounds: dict[tuple[str, ...], str]) -> list[Tok]:
+    """Join multi-word nouns of the scene ("paper towel" -> ``paper_towel``) into one token."""
+    if not compounds:
+        return toks
+    words = [t.word for t in toks]
+    longest = sorted(compounds, key=len, reverse=True)
+    out: list[Tok] = []
+    i = 0
+    while i < len(toks):
+        hit = next((c for c in longest if tuple(words[i:i + len(c)]) == c), None)
+        if hit is not None:
+            out.append(Tok(compounds[hit], toks[i].start, toks[i + len(hit) - 1].end))
+            i += len(hit)
+            continue
+        out.append(toks[i])
+        i += 1
+    return out
+
+
+__all__ = ["FILLER_PHRASES", "HEDGES", "SENTENCE_END", "Tok", "drop_fillers", "merge_compounds",
+           "tokenize"]

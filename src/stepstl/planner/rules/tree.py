@@ -46,6 +46,7 @@ class Relation:
     refs: tuple[Phrase, ...]
     distance: float | None = None
     text: str = ""
+    offset: tuple[float, float] | None = None  # kind "offset": "5 cm right and 3 cm behind"
 
 
 @dataclass
@@ -72,6 +73,7 @@ class Clause:
     items: list[Item] = field(default_factory=list)
     notes: tuple[str, ...] = ()
     negated: bool = False  # "don't put ... before 3 s": the earliest time, not a deadline
+    order: tuple[Any, ...] | None = None  # "one by one, largest first": ("size", "large"), ...
 
 
 @dataclass(frozen=True)
@@ -94,6 +96,7 @@ class Choice:
     text: str
     alternatives: list[list[Any]]
     labels: list[str]
+    nearest: bool = False  # "..., whichever is closer": nearest reference first
 
 
 @dataclass
@@ -105,4 +108,14 @@ class Cond:
     otherwise: list[Any]
 
 
-__all__ = ["Choice", "Clause", "Cond", "Condition", "Item", "Relation"]
+@dataclass
+class Once:
+    """ "Once <condition>, <steps>": the steps run after the condition holds; when the planned
+    poses leave it false, ``achieve`` (the place the condition describes) comes first."""
+
+    condition: Condition
+    achieve: Clause | None
+    then: list[Any]
+
+
+__all__ = ["Choice", "Clause", "Cond", "Condition", "Item", "Once", "Relation"]
