@@ -301,53 +301,64 @@ class Builder(Placer):
 
     # --- paths ------------------------------------------------------------------------------
     def expand(self, steps: list[Any], st: State) -> Iterator[State]:
-        """Every complete build of ``steps`` from ``st``, alternatives in stated order."""
-        if not steps:
-            yield st
-            return
-        head, rest = steps[0], steps[1:]
-        if isinstance(head, Clause):
-            st2 = st.copy()
-            self.realize(head, st2)
-            yield from self.expand(rest, st2)
-        elif isinstance(head, Once):
-            st2 = st.copy()
-            truth, why = self.holds(head.condition, st2)
-            now: list[Any] = []
-            if not truth:
-                if head.achieve is None:
-                    raise PlannerError(
-                        f"'once {head.condition.text}' never becomes true with this plan ({why}); "
-                        "say what to do to make it true, or use 'if'")
-                now = [head.achieve]
-            yield from self.expand(now + head.then + rest, st2)
-        elif isinstance(head, Choice):
-            rejected: list[str] = []
-            if head.nearest:
-                head = self.nearest_first(head, st)
-            n = len(head.alternatives)
-            for k, alt in enumerate(head.alternatives):
-                note = f"'{head.labels[k]}' chosen, alternative {k + 1} of {n} in '{head.text}'"
-                if rejected:
-                    note += "; rejected " + "; ".join(rejected)
-                yield from self.expand(annotate(alt, note) + rest, st)
-                rejected.append(f"'{head.labels[k]}' ({self.rejection})")
-        else:
-            st2 = st.copy()
-            cond = head.condition
-            truth, why = self.holds(cond, st2)
-            run = truth != cond.unless
-            branch = head.then if run else head.otherwise
-            word = "unless" if cond.unless else "if"
-            fact = f"'{cond.text}' is {'true' if truth else 'false'} ({why})"
-            if run:
-                note = f"done because {fact}"
-            elif branch:
-                note = f"the 'otherwise' branch, because {fact}"
+        """Every complete build of ``steps`` from ``st``, alternatives in stated order.
+
+        The steps still to do are a stack of (list, index) frames, so a long sequence is walked
+        in a loop (no recursion, no list slicing per step); only an "or" branches.
+        """
+        yield from self._expand(((steps, 0),), st)
+
+    def _expand(self, frames: tuple[tuple[list[Any], int], ...], st: State) -> Iterator[State]:
+        st = st.copy()
+        stack = list(frames)
+        while stack:
+            seq, k = stack[-1]
+            if k >= len(seq):
+                stack.pop()
+                continue
+            head = seq[k]
+            stack[-1] = (seq, k + 1)
+            if isinstance(head, Clause):
+                self.realize(head, st)
+            elif isinstance(head, Once):
+                truth, why = self.holds(head.condition, st)
+                stack.append((head.then, 0))
+                if not truth:
+                    if head.achieve is None:
+                        raise PlannerError(
+                            f"'once {head.condition.text}' never becomes true with this plan "
+                            f"({why}); say what to do to make it true, or use 'if'")
+                    stack.append(([head.achieve], 0))
+            elif isinstance(head, Choice):
+                rejected: list[str] = []
+                if head.nearest:
+                    head = self.nearest_first(head, st)
+                n = len(head.alternatives)
+                for j, alt in enumerate(head.alternatives):
+                    note = (f"'{head.labels[j]}' chosen, alternative {j + 1} of {n} in "
+                            f"'{head.text}'")
+                    if rejected:
+                        note += "; rejected " + "; ".join(rejected)
+                    yield from self._expand(tuple(stack) + ((annotate(alt, note), 0),), st)
+                    rejected.append(f"'{head.labels[j]}' ({self.rejection})")
+                return
             else:
-                st2.skipped.append(f"{fact}, so the clause under '{word}' is skipped")
-            steps_now = (annotate(branch, note) if branch else []) + rest
-            yield from self.expand(steps_now, st2)
+                cond = head.condition
+                truth, why = self.holds(cond, st)
+                run = truth != cond.unless
+                branch = head.then if run else head.otherwise
+                word = "unless" if cond.unless else "if"
+                fact = f"'{cond.text}' is {'true' if truth else 'false'} ({why})"
+                if run:
+                    note = f"done because {fact}"
+                elif branch:
+                    note = f"the 'otherwise' branch, because {fact}"
+                else:
+                    st.skipped.append(f"{fact}, so the clause under '{word}' is skipped")
+                if branch:
+                    stack.append((annotate(branch, note), 0))
+        yield st
+
 
 def _negate(item: Item, clause: Clause, instruction: str) -> Item:
     """'don't ... before 3 s' / 'don't ... until 3 s': a deadline phrase becomes an earliest time."""

@@ -4,6 +4,8 @@ are masked so the clause parser does not see them."""
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import re
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -57,6 +59,10 @@ class Extractor:
         self.instruction = instruction
         self.vocab = vocab
         self.used = [False] * len(toks)
+        self.words = [t.word for t in toks]
+        self.masked = list(self.words)
+        self.starts = list(itertools.accumulate((len(w) + 1 for w in self.words[:-1]),
+                                                initial=0))
         self.items: dict[int, Item] = {}  # first token index -> item
         heads: set[str] = set()
         for noun in list(vocab.nouns) + ["object", "thing", "item", "obstacle"]:
@@ -74,37 +80,43 @@ class Extractor:
         return self.instruction[self.toks[a].start:self.toks[b - 1].end]
 
     def _string(self) -> tuple[str, list[int]]:
-        parts, starts, pos = [], [], 0
-        for t, used in zip(self.toks, self.used):
-            w = "#" if used else t.word
-            parts.append(w)
-            starts.append(pos)
-            pos += len(w) + 1
-        return " ".join(parts), starts
+        """The words joined by spaces, used ones masked with as many ``#`` (so that masking
+        never moves a position), and where each word starts."""
+        return " ".join(self.masked), self.starts
 
-    def _find(self, pattern: str) -> Iterator[tuple[re.Match[str], int, int]]:
+    def _find(self, pattern: str) -> Iterator[tuple[re.Match[str], int, int, list[int]]]:
+        """Each leftmost match of ``pattern`` over the unmasked words, left to right.
+
+        The caller masks what it consumes before asking for the next match; the string is
+        patched in place of those words and the search goes on after the match, so a pass over
+        n words with k matches costs O(n + k * match) rather than O(k * n).
+        """
         rx = re.compile(rf"(?<!\S)(?:{pattern})(?!\S)")
+        s, starts = self._string()
+        pos = 0
         while True:
-            s, starts = self._string()
-            m = rx.search(s)
+            m = rx.search(s, pos)
             if m is None:
                 return
             a = tok_at(starts, m.start())
             b = tok_at(starts, m.end() - 1) + 1
-            yield m, a, b
+            yield m, a, b, starts
+            lo, hi = starts[a], starts[b - 1] + len(self.words[b - 1])
+            s = s[:lo] + " ".join(self.masked[a:b]) + s[hi:]
+            pos = m.end()
 
     def _span(self, m: re.Match[str], group: str, starts: list[int]) -> tuple[int, int] | None:
         if m.group(group) is None:
             return None
         return tok_at(starts, m.start(group)), tok_at(starts, m.end(group) - 1) + 1
 
-    def protect(self, a: int, b: int) -> None:
+    def protect(self, a: int, b: int, used: bool = True) -> None:
         for k in range(a, b):
-            self.used[k] = True
+            self.used[k] = used
+            self.masked[k] = "#" * len(self.words[k]) if used else self.words[k]
 
     def consume(self, pattern: str, make) -> None:
-        for m, a, b in self._find(pattern):
-            _, starts = self._string()
+        for m, a, b, starts in self._find(pattern):
             item = make(m, starts, self.text_of(a, b))
             self.protect(a, b)
             self.items[a] = item
@@ -113,7 +125,7 @@ class Extractor:
         span = self._span(m, group, starts)
         if span is None:
             return ()
-        words = [t.word for t in self.toks]
+        words = self.words
         out, i = [], span[0]
         while i < span[1]:
             if words[i] in (",", "and", "or"):
@@ -136,7 +148,7 @@ class Extractor:
         wait = (rf"(?:wait|pause|stay still|hold still|remain still|sit still|stop)(?: for)?"
                 rf"(?: at least| about| around| roughly| exactly)? {_NUM} (?:{_TU})")
         waits = []
-        for _m, a, b in self._find(wait):
+        for _m, a, b, _starts in self._find(wait):
             self.protect(a, b)
             waits.append((a, b))
         ents = self.ents
@@ -309,8 +321,7 @@ class Extractor:
             rf"|at most|under|in) (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("deadline", "by"))
         # release the protected spans so the clause parser sees their words
         for a, b in waits:
-            for k in range(a, b):
-                self.used[k] = False
+            self.protect(a, b, used=False)
 
 
 class Alias:
@@ -333,14 +344,8 @@ class Alias:
 
 
 def tok_at(starts: list[int], pos: int) -> int:
-    lo, hi = 0, len(starts) - 1
-    while lo < hi:
-        mid = (lo + hi + 1) // 2
-        if starts[mid] <= pos:
-            lo = mid
-        else:
-            hi = mid - 1
-    return lo
+    """The index of the word whose text covers string position ``pos``."""
+    return max(bisect.bisect_right(starts, pos) - 1, 0)
 
 
 __all__ = ["Extractor", "tok_at"]

@@ -3,6 +3,8 @@ and spatial relations."""
 
 from __future__ import annotations
 
+import bisect
+import functools
 from typing import Any
 
 from stepstl.errors import EntityReferenceError
@@ -28,6 +30,11 @@ _FARTHER = ("further away than", "farther away than", "further from you than",
             "away from you from", "further away from you than", "farther away from you than")
 
 
+@functools.lru_cache(maxsize=4096)
+def _split(phrase: str) -> tuple[str, ...]:
+    return tuple(phrase.split())
+
+
 class Reader:
     """The words left after pass 2 and the readers of the clause parser's pieces."""
 
@@ -41,7 +48,7 @@ class Reader:
         self.w = [t.word for t in self.toks]
         self.markers: list[tuple[int, Item]] = []
         for a, item in sorted(items.items()):
-            self.markers.append((sum(1 for k in keep if k < a), item))
+            self.markers.append((bisect.bisect_left(keep, a), item))
         self.i = 0
         self.clauses: list[Clause] = []
         self.unmapped: list[tuple[str, str]] = []  # (words, why)
@@ -52,13 +59,18 @@ class Reader:
         return self.w[j] if j < len(self.w) else None
 
     def at(self, phrase: str) -> bool:
-        seq = phrase.split()
-        return self.w[self.i:self.i + len(seq)] == seq
+        seq = _split(phrase)
+        w, i = self.w, self.i
+        return i < len(w) and w[i] == seq[0] and tuple(w[i:i + len(seq)]) == seq
 
     def take(self, *phrases: str) -> str | None:
+        if self.i >= len(self.w):
+            return None
+        here = self.w[self.i]
         for p in phrases:
-            if self.at(p):
-                self.i += len(p.split())
+            seq = _split(p)
+            if seq[0] == here and tuple(self.w[self.i:self.i + len(seq)]) == seq:
+                self.i += len(seq)
                 return p
         return None
 

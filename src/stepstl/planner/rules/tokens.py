@@ -35,7 +35,10 @@ class Tok:
 
 def tokenize(text: str) -> list[Tok]:
     """Normalized words of ``text`` (see the module docstring, pass 1)."""
-    low = "".join(c.lower() if len(c.lower()) == 1 else c for c in text).replace("\u2019", "'")
+    # lower-case without changing lengths (spans index the original text)
+    low = text.lower() if text.isascii() else "".join(
+        c.lower() if len(c.lower()) == 1 else c for c in text)
+    low = low.replace("\u2019", "'")
     toks: list[Tok] = []
     for m in _TOKEN.finditer(low):
         w, s, e = m.group(), m.start(), m.end()
@@ -115,6 +118,9 @@ FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(sorted((tuple(p.split()) for
     "without disturbing anything else", "without touching other things", "try to",
     "for me", "please", "kindly", "carefully", "gently",
 )), key=len, reverse=True))
+_FILLERS_BY_FIRST: dict[str, list[tuple[str, ...]]] = {}
+for _p in FILLER_PHRASES:
+    _FILLERS_BY_FIRST.setdefault(_p[0], []).append(_p)
 #: Hedges dropped before a number ("about 5 cm", "roughly 2 s").
 HEDGES = frozenset({"about", "around", "roughly", "approximately", "approx", "some",
                     "circa", "nearly", "almost"})
@@ -126,7 +132,8 @@ def drop_fillers(toks: list[Tok]) -> list[Tok]:
     out: list[Tok] = []
     i = 0
     while i < len(toks):
-        hit = next((p for p in FILLER_PHRASES if tuple(words[i:i + len(p)]) == p), None)
+        hit = next((p for p in _FILLERS_BY_FIRST.get(words[i], ())
+                    if tuple(words[i:i + len(p)]) == p), None)
         if hit is not None:
             i += len(hit)
             continue
@@ -150,8 +157,10 @@ def merge_compounds(toks: list[Tok], compounds: dict[tuple[str, ...], str]) -> l
     longest = sorted(compounds, key=len, reverse=True)
     out: list[Tok] = []
     i = 0
+    firsts = {c[0] for c in longest}
     while i < len(toks):
-        hit = next((c for c in longest if tuple(words[i:i + len(c)]) == c), None)
+        hit = None if words[i] not in firsts else next(
+            (c for c in longest if tuple(words[i:i + len(c)]) == c), None)
         if hit is not None:
             out.append(Tok(compounds[hit], toks[i].start, toks[i + len(hit) - 1].end))
             i += len(hit)
