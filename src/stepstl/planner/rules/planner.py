@@ -3,6 +3,7 @@ among "or" alternatives by consistency."""
 
 from __future__ import annotations
 
+import difflib
 import logging
 from typing import Any
 
@@ -15,6 +16,7 @@ from stepstl.planner.rules.sequence import Parser
 from stepstl.planner.rules.state import State
 from stepstl.planner.rules.tokens import drop_fillers, merge_compounds, tokenize
 from stepstl.planner.rules.tree import Choice, Cond, Item, Once
+from stepstl.planner.rules.words import KNOWN_VERBS
 from stepstl.skills.catalog import CONSTRAINT_KINDS
 from stepstl.spec import validate
 from stepstl.spec.schema import TaskSpec
@@ -23,13 +25,21 @@ log = logging.getLogger(__name__)
 
 #: What the formalizer understands, for error messages.
 UNDERSTOOD = (
-    "verbs: put, place, move, bring, set down, drop, carry, take, pick up, grab, grasp, lift, "
-    "stack, push, slide, hover, wait, go home, return home, go to, move the gripper to, sort, "
-    "build a tower, hold it there; relations: left of, right of, in front of, behind, above, "
-    "on, onto, on top of, in, into, next to, beside, between ... and ...; constraints: avoid, "
-    "stay away from, keep clear of, don't touch, with a N cm margin, keeping N cm above, with N "
-    "cm clearance, slowly, at most N cm/s, within A to B s, within / by / before N s, no sooner "
-    "than / not before / after N s, for N s; logic: and, then, or, if ... otherwise ..., unless"
+    "verbs: put, place, move, bring, set, drop, lay, carry, take, get, leave, stand, lower, "
+    "shift, transfer, relocate, deposit, pick up, grab, grasp, lift, stack, push, slide, hover, "
+    "keep/hold X above Y then release it, wait, go home, go to, move the gripper to, sort, build "
+    "a tower, hold it there; subject first: 'the cube should end up in the tray', 'I'd like "
+    "the cube moved to the tray'; relations: left of, right of, in front of, behind, closer to "
+    "you than, further away than, to the robot's left of, on the far/near side of, the mug's "
+    "far side, N cm left and M cm behind, above, on, onto, in, into, next to, beside, between "
+    "... and ...; references: names (pink_mug), colours, sizes, 'the three cubes', 'all cubes "
+    "but the blue one', 'the cube closest to the plate', 'the leftmost cube'; constraints: "
+    "avoid, stay away from, keep clear of, don't touch, with a N cm margin, keeping N cm above, "
+    "with N cm clearance, slowly, at most N cm/s, never higher than N cm, lift it at least N cm, "
+    "no closer than N cm to X, no farther than N cm from X, with x between A and B m, within A "
+    "to B s, within / by / before N s, no sooner than / not before / after N s, for N s; logic: "
+    "and, then, or, whichever is closer, one by one (largest first), once ..., before doing "
+    "..., if ... otherwise / else ..., unless"
 )
 
 
@@ -94,7 +104,7 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
     steps = parser.sequence()
     if parser.unmapped:
         raise FormalizationError(
-            "could not map " + ", ".join(f"'{u}'" + (f" ({why})" if why else "")
+            "could not map " + ", ".join(f"'{u}'" + (f" ({why})" if why else _nearest(u))
                                          for u, why in parser.unmapped)
             + f" in {text!r}. I understand {UNDERSTOOD}",
             instruction=text, unmapped=tuple(u for u, _ in parser.unmapped))
@@ -158,6 +168,20 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
     raise PlannerError(
         f"no alternative of {text!r} gives a consistent plan: " + "; ".join(tried)
         + ". Relax the constraints or offer another alternative")
+
+
+#: Words a suggestion may offer for an unmapped one (verbs and the relation/constraint words).
+_SUGGEST = sorted(set(KNOWN_VERBS) | {
+    "avoid", "slowly", "within", "between", "behind", "left", "right", "front", "above",
+    "onto", "into", "next", "beside", "hover", "home", "wait", "stack", "sort", "tower",
+    "clearance", "margin", "before", "after", "once", "whichever", "except"})
+
+
+def _nearest(words: str) -> str:
+    """ " (did you mean 'place'?)" for a misspelt word, else ""."""
+    first = words.split()[0].lower() if words.split() else ""
+    got = difflib.get_close_matches(first, _SUGGEST, n=1, cutoff=0.75)
+    return f" (did you mean '{got[0]}'?)" if got and got[0] != first else ""
 
 
 def _all_constraints(body: dict[str, Any]) -> list[dict[str, Any]]:
