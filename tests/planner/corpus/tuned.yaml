@@ -174,3 +174,8 @@
 - [t160, kitchen, "Put the paper towel on the cutting board, never lifting it higher than 18 cm.", "P paper_towel cutting_board || {maxh 18}"]
 - [t161, kitchen, "Put the block in the white bowl.", "P green_block white_bowl"]
 - [t162, kitchen, "Put the dish rack on the cutting board.", "!unmapped:rack"]
+# --- added while tuning -------------------------------------------------------------------
+- [t163, tabletop, "The red cube and the green cube should both end up in the tray.", "P red_cube tray; P green_cube tray"]
+- [t164, tabletop, "Lift the red cube at least 10 cm and put it on the plate.", "pick red_cube {minlift 10}; place red_cube plate"]
+- [t165, tabletop, "Take the green cube and drop it into the blue bowl.", "P green_cube blue_bowl"]
+- [t166, tabletop, "Put the red cube in the tray, thanks a lot.", "P red_cube tray"]

@@ -9,7 +9,7 @@ from stepstl.planner import quantities as q
 from stepstl.planner.lexicon import Phrase, read_phrase, verb_lemma
 from stepstl.planner.rules.reader import Reader
 from stepstl.planner.rules.tokens import SENTENCE_END
-from stepstl.planner.rules.tree import Choice, Clause, Relation
+from stepstl.planner.rules.tree import Choice, Clause, Item, Relation
 from stepstl.planner.rules.words import (
     BOUNDARY,
     GERUNDS,
@@ -132,12 +132,17 @@ class ClauseParser(Reader):
             if not objs:
                 return self._fail(start)
             self.take("up", "down", "over")
+            lift = self._lift(start) if w in ("lift", "raise") else None
             self.take(*SO_THAT)
             rels = self.relations() or self._resync()
             if rels:
-                return self._alternatives(start, "place", objs, rels, self._order())
+                got = self._alternatives(start, "place", objs, rels, self._order())
+                for alt in [got] if isinstance(got, Clause) else [a[0] for a in got.alternatives]:
+                    alt.items += [lift] if lift is not None else []
+                return got
             if picky:
-                return Clause("pick", "", start, objects=tuple(objs))
+                return Clause("pick", "", start, objects=tuple(objs),
+                              items=[lift] if lift is not None else [])
             return self._fail(start, f"'{self.text(start, self.i)}' does not say where to",
                               at=self.i)
         subject = self._subject_first(start)
@@ -153,6 +158,18 @@ class ClauseParser(Reader):
                     return self._alternatives(start, kind, objs, rels)
             self.i = start
         return self._fail(start)
+
+    def _lift(self, start: int) -> Item | None:
+        """ "lift the red cube at least 10 cm (high)": a min_lift on the clause."""
+        a = self.i
+        if not self.take("at least", "by at least", "a minimum of", "no less than"):
+            return None
+        d = self.distance()
+        if d is None:
+            self.i = a
+            return None
+        self.take("high", "up", "off the table", "above the table", "into the air")
+        return Item("min_lift", {"height": d}, (), self.text(a, self.i))
 
     def _order(self) -> tuple[Any, ...] | None:
         """ "one by one, largest first" / "one at a time, starting with the blue one"."""

@@ -60,7 +60,7 @@ LINKS = frozenset({
     "can", "gets", "get", "got", "being", "go", "goes", "end", "ends", "ended", "finish",
     "finishes", "belong", "belongs", "up", "sit", "sits", "rest", "rests", "land", "lands",
     "wind", "winds", "stay", "stays", "remain", "remains", "ought", "shall", "now", "then",
-    "finally", "eventually", "somehow",
+    "finally", "eventually", "somehow", "both", "all", "each", "together", "also",
 })
 SO_THAT = ("so that it ends up", "so it ends up", "so that it is", "so it is",
            "so that they end up", "so they end up", "so that it sits", "so it sits",
