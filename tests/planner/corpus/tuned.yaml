@@ -179,3 +179,5 @@
 - [t164, tabletop, "Lift the red cube at least 10 cm and put it on the plate.", "pick red_cube {minlift 10}; place red_cube plate"]
 - [t165, tabletop, "Take the green cube and drop it into the blue bowl.", "P green_cube blue_bowl"]
 - [t166, tabletop, "Put the red cube in the tray, thanks a lot.", "P red_cube tray"]
+- [t167, tabletop, "Move the red cube 5 cm to the right.", "P red_cube white_bowl 18,3"]
+- [t168, tabletop, "Move the gripper 10 cm to the left.", "!unmapped:10 cm to the left"]

@@ -170,6 +170,11 @@ class Builder(Placer):
             st.over = target
         elif k == "move_to":
             rel = clause.relation
+            if rel.kind == "shift":
+                raise FormalizationError(
+                    f"cannot map '{rel.text}' for the gripper: a gripper move needs an entity to "
+                    "measure from ('move the gripper 10 cm left of the mug')",
+                    instruction=self.request.instruction, unmapped=(rel.text,))
             if rel.kind in ("to", "on", "in"):
                 target = self.one(rel.refs[0], st)
                 self.add(st, "move_to", {"target": target}, f"move the gripper to {entity_words(target)}")

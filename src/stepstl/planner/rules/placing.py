@@ -159,8 +159,30 @@ class Placer:
             self.goal(st, push, obj, ref, [0.0, 0.0, 0.0], f"{verb} {entity_words(obj)} {prep} "
                       f"{entity_words(ref)}", on=ref if role is not Role.OBSTACLE else None)
             return
+        if rel.kind == "shift":
+            self.shift(st, push, obj, rel, verb)
+            return
         off, ref, words = self.offset(rel, st, obj, ctx)
         self.goal(st, push, obj, ref, off, f"{verb} {entity_words(obj)} {words}")
+
+    def shift(self, st: State, push: bool, obj: str, rel: Relation, verb: str) -> None:
+        """ "move the cube 5 cm to the right": a target relative to where the object is now,
+        written as an offset from the nearest entity that stays put (a place needs a
+        reference other than the object itself)."""
+        here = st.poses[obj]
+        x, y = here[0] + rel.offset[0], here[1] + rel.offset[1]
+        still = [e for e in self.scene.entities if e.name != obj and e.role is not
+                 Role.MANIPULATED] or [e for e in self.scene.entities if e.name != obj]
+        if not still:
+            raise PlannerError(
+                f"'{rel.text}' needs another entity in the scene to measure the move from")
+        ref = min(still, key=lambda e: math.dist(st.poses[e.name][:2], (x, y))).name
+        r = st.poses[ref]
+        off = [x - r[0], y - r[1], 0.0]
+        words = (f"{verb} {entity_words(obj)} {rel.text} from where it is, to ({x:.3f}, "
+                 f"{y:.3f}) m ({q.metres_text(math.hypot(off[0], off[1]))} from "
+                 f"{entity_words(ref)})")
+        self.goal(st, push, obj, ref, off, words)
 
     def ordered(self, clause: Clause, names: list[str], st: State) -> list[str]:
         """The objects of a "one by one, largest first" clause in the order it asks for."""

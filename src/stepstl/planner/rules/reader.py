@@ -35,6 +35,12 @@ def _split(phrase: str) -> tuple[str, ...]:
     return tuple(phrase.split())
 
 
+#: Words that end a relation ("... 5 cm to the right, then ...").
+_ENDS = frozenset({",", ".", ";", "!", "?", ":", "then", "and", "or", "if", "unless",
+                   "otherwise", "else", "finally", "afterwards", "lastly", "before", "after",
+                   "once", "one"})
+
+
 class Reader:
     """The words left after pass 2 and the readers of the clause parser's pieces."""
 
@@ -169,6 +175,28 @@ class Reader:
             return "behind"
         return None
 
+    def _shift_direction(self) -> str | None:
+        """Directions of a move from where the object is ("5 cm closer to you", "3 cm back")."""
+        if not (self.end() or self.peek() in _ENDS):
+            save = self.i
+            got = self.take("closer to you", "nearer to you", "toward you", "towards you",
+                            "closer to the robot", "towards the robot", "toward the robot",
+                            "further away", "farther away", "away from you", "further back",
+                            "farther back", "forward", "forwards", "backward", "backwards",
+                            "back", "to the left", "to the right", "leftward", "rightward",
+                            "left", "right")
+            if got is not None and (self.end() or self.peek() in _ENDS):
+                if "left" in got:
+                    return "left"
+                if "right" in got:
+                    return "right"
+                if got in ("further away", "farther away", "away from you", "further back",
+                           "farther back", "forward", "forwards"):
+                    return "behind"
+                return "front"
+            self.i = save
+        return None
+
     def _side_of(self, start: int) -> Relation | None:
         """ "on the mug's far side" / "at the tray's left edge": a side of a possessed entity."""
         save = self.i
@@ -238,10 +266,21 @@ class Reader:
             return Relation("between", (a, b), d, self.text(start, self.i))
         elif self.take("to", "at", "toward", "towards"):
             kind = "to"
+        if kind is None and d is not None:
+            kind = self._shift_direction()
+            if kind is not None:  # "move the cube 5 cm to the right": from where it is
+                off = {"left": (-d, 0.0), "right": (d, 0.0), "front": (0.0, -d),
+                       "behind": (0.0, d)}[kind]
+                return Relation("shift", (), d, self.text(start, self.i), offset=off)
         if kind is None or (d is not None and kind not in ("left", "right", "front", "behind",
                                                             "above")):
             self.i = start
             return None
+        if d is not None and kind in ("left", "right", "front", "behind") and (
+                self.end() or self.peek() in _ENDS):
+            off = {"left": (-d, 0.0), "right": (d, 0.0), "front": (0.0, -d),
+                   "behind": (0.0, d)}[kind]
+            return Relation("shift", (), d, self.text(start, self.i), offset=off)
         ref = self.phrase()
         if ref is None:
             self.i = start
