@@ -196,6 +196,13 @@ def _postmodifiers(words: Sequence[str], j: int, vocab: Vocabulary,
             if got is not None:
                 ph = Phrase(**{**ph.__dict__, "rank": (how, got[0])})
                 j = got[1]
+    for side, how in ((("on", "the", "left"), "left"), (("on", "the", "right"), "right"),
+                      (("at", "the", "back"), "back"), (("at", "the", "front"), "front")):
+        if ph.rank is None and _at(words, j, side) and not (
+                j + 3 < n and words[j + 3] in ("of", "side", "-", "hand")):
+            ph = Phrase(**{**ph.__dict__, "rank": (how, None)})
+            j += 3
+            break
     if ph.plural or ph.quantified:
         for ex in _EXCEPT:
             if not _at(words, j, ex):

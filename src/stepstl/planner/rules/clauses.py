@@ -177,6 +177,10 @@ class ClauseParser(Reader):
         self.take(",")
         if not self.take("one by one", "one at a time", "one after another",
                          "one after the other", "individually", "in turn"):
+            self.take("the")
+            got = self.take(*ORDER_WORDS)
+            if got is not None and self.take("first", "one first", "ones first"):
+                return ORDER_WORDS[got]  # "..., largest first"
             self.i = save
             return None
         order: tuple[Any, ...] = ("stated",)
@@ -199,11 +203,16 @@ class ClauseParser(Reader):
         """ "The green cube should finish in the tray", "the mug goes next to the bowl", "I'd
         like the cube moved to the tray": a subject, linking words, then where it goes."""
         save = self.i
+        links = 0
+        if self.peek() in ("can", "could", "will", "would", "should", "shall") and read_phrase(
+                self.w, self.i + 1, self.vocab, bare_colors=True) is not None:
+            self.i += 1  # "can the red cube be put on the plate?"
+            links += 1
         got = read_phrase(self.w, self.i, self.vocab, bare_colors=True)
         if got is None:
+            self.i = save
             return None
         objs = self.phrases(bare_colors=True)
-        links = 0
         while not self.end() and (self.peek() in LINKS or self._verb_form(self.peek())):
             if self.peek() == "to" and not (self.peek(1) in LINKS
                                             or self._verb_form(self.peek(1) or "")):

@@ -215,9 +215,10 @@ class Extractor:
             return make
 
         lift = (r"(?:lift|lifting|lifts|raise|raising|raises|carry|carrying|move|moving|bring"
-                r"|bringing|take|taking)")
+                r"|bringing|take|taking|go|goes|going|get|gets|getting|rise|rises|rising)")
         self.consume(
-            rf"{sc}{pre}(?:(?:never|do not|not|without) {lift}(?: it| them)? (?:any )?"
+            rf"{sc}{pre}(?:(?:it |they |that it |that they )?(?:never|do not|does not|not"
+            rf"|without) {lift}(?: it| them)? (?:any )?"
             rf"(?:higher than|more than|above|over)"
             rf"|(?:keep|keeping|hold|holding)(?: it| them)? (?:below|under|lower than|no higher "
             rf"than|at most)|(?:staying|stay|remaining|remain) (?:below|under|lower than)"

@@ -69,6 +69,22 @@ class Parser(ClauseParser):
         self.take("then")
         return Once(cond, achieve, self.sequence(in_if=True))
 
+    def _after(self, last: Clause | None, steps: list[Any], separated: bool) -> bool:
+        """ "after putting X in Y, Z" (in order) / "Z after you put X in Y" (X first)."""
+        save = self.i
+        self.i += 1
+        self.take("you have", "you", "we", "i", "having")
+        clause = self.clause(last)
+        if clause is None:
+            self.i = save
+            return False
+        if steps and not separated:
+            steps.insert(len(steps) - 1, clause)
+        else:
+            steps.append(clause)
+        self.take(",")
+        return True
+
     def _before(self, last: Clause | None) -> list[Any] | None:
         """ "before putting X in Y, do Z": Z, then the clause after "before"."""
         save = self.i
@@ -111,6 +127,11 @@ class Parser(ClauseParser):
                 steps.append(self._once())
                 separated = False
                 continue
+            if w == "after" and not (self.peek(1) or "")[:1].isdigit():
+                got = self._after(last, steps, separated)
+                if got:
+                    separated = False
+                    continue
             if w == "before" and not (self.peek(1) or "")[:1].isdigit():
                 got = self._before(last)
                 if got is not None:

@@ -118,7 +118,9 @@ FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(sorted((tuple(p.split()) for
     "okay so", "hey",
     "hi", "hello", "so that is it", "without touching anything else",
     "without disturbing anything else", "without touching other things", "try to",
-    "for me", "please", "kindly", "carefully", "gently",
+    "for me", "please", "kindly", "carefully", "gently", "making sure that", "making sure",
+    "what i would like you to do is", "what i want you to do is", "what i need you to do is",
+    "here is what to do :", "your task is to", "the task is to", "your job is to",
 )), key=len, reverse=True))
 _FILLERS_BY_FIRST: dict[str, list[tuple[str, ...]]] = {}
 for _p in FILLER_PHRASES:
@@ -138,6 +140,10 @@ def drop_fillers(toks: list[Tok]) -> list[Tok]:
                     if tuple(words[i:i + len(p)]) == p), None)
         if hit is not None:
             i += len(hit)
+            continue
+        if i == 0 and words[i] in ("so", "well", "alright", "right", "now", "ok", "okay") \
+                and len(words) > 1 and words[1] == ",":
+            i += 2
             continue
         if words[i] in HEDGES and i + 1 < len(words) and q.is_number(words[i + 1]):
             i += 1
