@@ -87,9 +87,9 @@ class Extractor:
     def _find(self, pattern: str) -> Iterator[tuple[re.Match[str], int, int, list[int]]]:
         """Each leftmost match of ``pattern`` over the unmasked words, left to right.
 
-        The caller masks what it consumes before asking for the next match; the string is
-        patched in place of those words and the search goes on after the match, so a pass over
-        n words with k matches costs O(n + k * match) rather than O(k * n).
+        The caller masks what it consumes (inside the match) before asking for the next one;
+        the search goes on after the match, so a pass over n words with k matches costs
+        O(n + k * match) rather than O(k * n).
         """
         rx = re.compile(rf"(?<!\S)(?:{pattern})(?!\S)")
         s, starts = self._string()
@@ -101,9 +101,7 @@ class Extractor:
             a = tok_at(starts, m.start())
             b = tok_at(starts, m.end() - 1) + 1
             yield m, a, b, starts
-            lo, hi = starts[a], starts[b - 1] + len(self.words[b - 1])
-            s = s[:lo] + " ".join(self.masked[a:b]) + s[hi:]
-            pos = m.end()
+            pos = m.end()  # what the caller masked lies before pos: no need to patch s
 
     def _span(self, m: re.Match[str], group: str, starts: list[int]) -> tuple[int, int] | None:
         if m.group(group) is None:

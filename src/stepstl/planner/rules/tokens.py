@@ -55,6 +55,10 @@ def tokenize(text: str) -> list[Tok]:
     out: list[Tok] = []
     i = 0
     while i < len(toks):
+        if words[i] not in _NUMBERISH and not words[i][:1].isdigit():
+            out.append(toks[i])  # the common case: not a number
+            i += 1
+            continue
         got = q.read_number_words(words, i)
         digits = got is None and q.is_number(words[i])
         if digits:
@@ -91,6 +95,7 @@ def tokenize(text: str) -> list[Tok]:
     return merged
 
 
+_NUMBERISH = frozenset(q.NUMBER_WORDS) | {"a", "an"}
 _CLAUSE_END = frozenset({".", ",", ";", "!", "?", "then", "and", "before", "after"})
 #: Abbreviated units written with a dot ("2 in. left of", "4 secs.", "3 ft.").
 _DOTTED = frozenset({"in", "ft", "sec", "secs", "min", "mins", "cm", "mm", "m", "s"})
