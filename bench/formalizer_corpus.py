@@ -126,6 +126,9 @@ def main() -> None:
     heldout = [e for e in heldout_all if e.instruction not in tuned_texts]
     dropped = [e.id for e in heldout_all if e.instruction in tuned_texts]
     t0 = time.perf_counter()
+    draft(PlanRequest(tuned[0].instruction, scene_map[tuned[0].scene]))
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
     for e in tuned + heldout:  # warm-up
         try:
             draft(PlanRequest(e.instruction, scene_map[e.scene]))
@@ -134,7 +137,9 @@ def main() -> None:
     warm = time.perf_counter() - t0
     results = {"tuned": score(tuned, scene_map, args.repeats),
                "heldout": score(heldout, scene_map, args.repeats)}
-    print(f"warm-up pass over {len(tuned) + len(heldout)} instructions: {warm:.2f} s")
+    print(f"first instruction of the process (lemminflect tables, pattern compiles): "
+          f"{cold * 1e3:.0f} ms; warm-up pass over {len(tuned) + len(heldout)} instructions: "
+          f"{warm:.2f} s")
     if dropped:
         print(f"held-out entries repeating a tuned instruction, not scored: {', '.join(dropped)}")
     print()
