@@ -12,7 +12,16 @@ colour and entity names) but not its poses. Resolving (:func:`resolve`) picks th
   candidate with the largest (or smallest) footprint radius, then height, if it is unique
   ("the bigger of the two bowls", "the small mug");
 * pronouns: "it" is the last single entity acted on or talked about, "them" the last group,
-  "the other one" the one entity of the same category as the last that was not mentioned yet.
+  "the other one" the one entity of the same category as the last that was not mentioned yet;
+* counts: "the three blocks" must match exactly three; exceptions: "all cubes but the blue
+  one" / "except" / "other than" remove their matches;
+* superlatives: "the cube closest to the plate", "nearest the robot" (the robot base is the
+  origin), "farthest from", "the leftmost cube", "the bowl on the left" pick the one extreme
+  candidate by the scene's poses.
+
+A scene's own categories are nouns that win over the built-in synonyms ("box" means the scene's
+boxes where it has some, a cube otherwise); multi-word categories are one noun
+("paper_towel"); plurals the rules miss ("boxs") go through lemminflect's noun lemmatizer.
 """
 
 from __future__ import annotations
