@@ -121,9 +121,10 @@ def _constraint(text: str) -> dict[str, Any]:
     if k == "band":
         return {"kind": "distance_band", "applies_to": [a[0]], "min": _opt(a[1], 0.01),
                 "max": _opt(a[2], 0.01)}
-    if k == "region":
-        return {"kind": "region", "x": [_opt(a[0], 1.0), _opt(a[1], 1.0)],
-                "y": [_opt(a[2], 1.0), _opt(a[3], 1.0)]}
+    if k == "region":  # an axis without bounds is null
+        x = None if a[0] == a[1] == "-" else [_opt(a[0], 1.0), _opt(a[1], 1.0)]
+        y = None if a[2] == a[3] == "-" else [_opt(a[2], 1.0), _opt(a[3], 1.0)]
+        return {"kind": "region", "x": x, "y": y}
     raise ValueError(f"unknown constraint {k!r} in the corpus notation")
 
 

@@ -26,10 +26,11 @@ boxes where it has some, a cube otherwise); multi-word categories are one noun
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from stepstl.errors import EntityReferenceError
+from stepstl.errors import DependencyNotInstalled, EntityReferenceError
 from stepstl.world.scene import Entity, Role, Scene
 
 COLORS = frozenset({
@@ -149,19 +150,29 @@ def _plural(word: str) -> str:
     return word + ("es" if word.endswith(("s", "x", "sh", "ch")) else "s")
 
 
+def _lemmatizer():
+    """lemminflect's ``getLemma`` (a core dependency), with an install hint when it is missing."""
+    try:
+        from lemminflect import getLemma
+    except ImportError as exc:  # pragma: no cover - exercised only in a broken install
+        raise DependencyNotInstalled(
+            "the offline formalizer needs 'lemminflect' (its verb and plural lemmatizer), which "
+            "is not installed; install stepstl again with: pip install -c constraints.txt -e ."
+        ) from exc
+    return getLemma
+
+
+@functools.lru_cache(maxsize=8192)
 def noun_lemma(word: str) -> str:
     """The singular of ``word`` by lemminflect's noun lemmatizer (``word`` when it has none)."""
-    from lemminflect import getLemma
-
-    got = getLemma(word, upos="NOUN")
+    got = _lemmatizer()(word, upos="NOUN")
     return got[0] if got else word
 
 
+@functools.lru_cache(maxsize=8192)
 def verb_lemma(word: str) -> str:
     """The base form of a verb ("placing", "placed", "puts" -> "place" / "put") by lemminflect."""
-    from lemminflect import getLemma
-
-    got = getLemma(word, upos="VERB")
+    got = _lemmatizer()(word, upos="VERB")
     return got[0] if got else word
 
 

@@ -270,8 +270,7 @@ class Extractor:
                 lo = float(m.group(a + "lo")) * (-1 if m.group(a + "nlo") else 1)
                 hi = float(m.group(a + "hi")) * (-1 if m.group(a + "nhi") else 1)
                 return [q.length(lo, u), q.length(hi, u)]
-            return Item("region", {"x": axis("x") or [None, None], "y": axis("y") or [None, None]},
-                        (), text)
+            return Item("region", {"x": axis("x"), "y": axis("y")}, (), text)
 
         def rng(a: str) -> str:
             return (rf"{a} (?:between|from|in) (?P<{a}nlo>- )?(?P<{a}lo>{_NUM})(?: (?:{_LU}))? "
