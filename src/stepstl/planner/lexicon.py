@@ -272,6 +272,13 @@ def _read_phrase(words: Sequence[str], i: int, vocab: Vocabulary,
     if i >= n:
         return None
     w = words[i]
+    if w == "whichever" and i + 2 < n:  # "whichever bowl is closer"
+        got = vocab.singular(words[i + 1])
+        k = i + 2
+        if got is not None and k < n and words[k] in ("is", "one"):
+            k += 2 if words[k] == "one" and k + 1 < n and words[k + 1] == "is" else 1
+            if k < n and words[k] in ("closer", "nearer", "closest", "nearest"):
+                return Phrase("", head=got[0], rank=("subject", None)), k + 1
     if w == "it":
         return Phrase("", pronoun="it"), i + 1
     if w in ("them", "they"):

@@ -191,3 +191,5 @@
 - [t176, kitchen, "Put the box closest to the coffee maker on the cutting board.", "P blue_box cutting_board"]
 - [t177, kitchen, "Put the paper towels on the cutting board.", "P paper_towel cutting_board"]
 - [t178, kitchen, "I'd like the green block moved 4 cm closer to you.", "P green_block white_bowl 9,-25"]
+- [t179, tabletop, "Put the red cube in whichever bowl is closer.", "P red_cube white_bowl"]
+- [t180, sorting, "Put the blue cube in whichever bowl is nearest.", "P blue_cube green_bowl"]

@@ -28,7 +28,22 @@ class Placer:
         self.rejection = ""
 
     # --- entities -----------------------------------------------------------------------
-    def one(self, ph: Phrase, st: State, ctx: Context | None = None) -> str:
+    def one(self, ph: Phrase, st: State, ctx: Context | None = None,
+            subject: str | None = None) -> str:
+        if ph.rank is not None and ph.rank[0] == "subject":
+            # "in whichever bowl is closer": the candidate nearest to what is being moved
+            cands = resolve(Phrase(**{**ph.__dict__, "rank": None, "plural": True}), self.scene,
+                            self.vocab, ctx or st.ctx, plural_ok=True)
+            here = st.poses[subject] if subject else self.scene.platform.home
+            cands = tuple(c for c in cands if c != subject)
+            keyed = sorted((math.dist(st.poses[c][:2], here[:2]), k, c)
+                           for k, c in enumerate(cands))
+            if len(keyed) > 1 and abs(keyed[0][0] - keyed[1][0]) < 1e-9:
+                raise EntityReferenceError(
+                    f"'{ph.text}': {keyed[0][2]} and {keyed[1][2]} are equally close; name one",
+                    phrase=ph.text, candidates=(keyed[0][2], keyed[1][2]))
+            if keyed:
+                return keyed[0][2]
         got = resolve(ph, self.scene, self.vocab, ctx or st.ctx)
         if len(got) != 1:
             raise EntityReferenceError(
@@ -82,7 +97,7 @@ class Placer:
         ``ctx``: the pronoun context from before the clause's own objects were named, so that
         "put the red cube in it" does not read "it" as the red cube.
         """
-        ref = self.one(rel.refs[0], st, ctx)
+        ref = self.one(rel.refs[0], st, ctx, subject)
         if ref == subject:
             raise EntityReferenceError(
                 f"'{rel.text}' places {subject} relative to itself; name another entity",
@@ -139,7 +154,7 @@ class Placer:
                     f"cannot map '{rel.text}': objects are put down on something, not at a height "
                     "above it; use 'on', or 'hover ... above' for the gripper",
                     instruction=self.request.instruction, unmapped=(rel.text,))
-            ref = self.one(rel.refs[0], st, ctx)
+            ref = self.one(rel.refs[0], st, ctx, obj)
             if ref == obj:
                 raise EntityReferenceError(
                     f"'{rel.text}' puts {obj} on itself; name another entity",
