@@ -146,8 +146,8 @@ def drop_fillers(toks: list[Tok]) -> list[Tok]:
         if hit is not None:
             i += len(hit)
             continue
-        if i == 0 and words[i] in ("so", "well", "alright", "right", "now", "ok", "okay") \
-                and len(words) > 1 and words[1] == ",":
+        if not out and words[i] in ("so", "well", "alright", "right", "now", "ok", "okay") \
+                and i + 1 < len(words) and words[i + 1] == ",":  # a leading "so," / "well,"
             i += 2
             continue
         if words[i] in HEDGES and i + 1 < len(words) and q.is_number(words[i + 1]):
