@@ -62,6 +62,15 @@ def test_multi_word_categories_are_one_noun():
     assert spec["constraints"][0]["applies_to"] == ["coffee_maker"]
 
 
+@pytest.mark.parametrize("text, expected", [
+    ("The red cube, put it in the tray.", "P red_cube tray"),
+    ("The red cube and the mug, put them in the tray, avoiding the stove.",
+     "P red_cube tray; P pink_mug tray || {avoid stove}"),
+])
+def test_a_fronted_subject_is_what_the_pronoun_means(text, expected):
+    assert differences(plan(text), parse_expected(expected)) == []
+
+
 # --- must refuse, for the right reason ----------------------------------------------------------
 
 

@@ -54,7 +54,8 @@ class ClauseParser(Reader):
         if isinstance(c, Clause):
             c.end = self.i
             c.text = self.text(start, self.i)
-            self.clauses.append(c)
+            if c.kind != "mention":  # a fronted subject owns no constraint phrases
+                self.clauses.append(c)
         return step
 
     def _clause(self, start: int, previous: Clause | None) -> Any:
@@ -219,6 +220,10 @@ class ClauseParser(Reader):
                 break  # "moved to the tray": "to" starts the relation
             self.i += 1
             links += 1
+        if objs and not links and self.at(",") and self._verb_form(self.peek(1) or "") \
+                or objs and not links and self.at(",") and self.peek(1) in KNOWN_VERBS:
+            self.i += 1  # "The red cube, put it in the tray": the subject stands first
+            return Clause("mention", "", start, objects=tuple(objs))
         if not objs or not (links or self.wanted):
             self.i = save
             return None

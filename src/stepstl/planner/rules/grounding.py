@@ -132,6 +132,10 @@ class Builder(Placer):
     def realize(self, clause: Clause, st: State) -> None:
         before = len(st.drafts)
         k = clause.kind
+        if k == "mention":
+            st.ctx.note([n for ph in clause.objects
+                         for n in resolve(ph, self.scene, self.vocab, st.ctx, plural_ok=True)])
+            return
         if k == "pick":
             names = self.objects(clause.objects, st)
             if len(names) > 1:
