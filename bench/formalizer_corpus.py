@@ -31,8 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "tests" / "planner"))
 
-import yaml  # noqa: E402
-from corpus_spec import (  # noqa: E402
+import yaml
+from corpus_spec import (
     differences,
     load,
     parse_expected,
@@ -41,9 +41,9 @@ from corpus_spec import (  # noqa: E402
     scenes,
 )
 
-from stepstl.errors import StepError  # noqa: E402
-from stepstl.planner import PlanRequest  # noqa: E402
-from stepstl.planner.rules import draft  # noqa: E402
+from stepstl.errors import StepError
+from stepstl.planner import PlanRequest
+from stepstl.planner.rules import draft
 
 
 def score(entries, scene_map, repeats: int) -> dict:
