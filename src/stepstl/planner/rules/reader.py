@@ -58,6 +58,7 @@ class Reader:
         self.i = 0
         self.clauses: list[Clause] = []
         self.unmapped: list[tuple[str, str]] = []  # (words, why)
+        self.wanted = False  # the clause began with "I would like" / "I want" (subject first)
 
     # --- words --------------------------------------------------------------------------
     def peek(self, k: int = 0) -> str | None:
