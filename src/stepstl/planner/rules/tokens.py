@@ -1,0 +1,187 @@
+"""Pass 1 of the formalizer: lower-cased words with their character spans.
+
+Contractions are expanded ("don't" -> "do not"); number words before a unit are read as numbers
+("three inches" -> 3 inches); speed units are merged ("10 cm / s" -> ``cm/s``).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from stepstl.planner import quantities as q
+
+_CONTRACTIONS = {
+    "don't": ("do", "not"), "doesn't": ("does", "not"), "isn't": ("is", "not"),
+    "aren't": ("are", "not"), "can't": ("can", "not"), "won't": ("will", "not"),
+    "it's": ("it", "is"), "there's": ("there", "is"), "mustn't": ("must", "not"),
+    "shouldn't": ("should", "not"), "i'd": ("i", "would"), "i'm": ("i", "am"),
+    "we'd": ("we", "would"), "let's": ("let", "us"), "you'd": ("you", "would"),
+    "that's": ("that", "is"), "what's": ("what", "is"), "i'll": ("i", "will"),
+}
+_TOKEN = re.compile(r"\d+(?:\.\d+)?|[a-z][a-z0-9_]*(?:'[a-z]+)?|[^\s\w]|_")
+SENTENCE_END = (".", ";", "!", "?")
+
+
+
+@dataclass(frozen=True)
+class Tok:
+    """A normalized word and the characters ``[start, end)`` of the instruction it came from."""
+
+    word: str
+    start: int
+    end: int
+
+
+def tokenize(text: str) -> list[Tok]:
+    """Normalized words of ``text`` (see the module docstring, pass 1)."""
+    # lower-case without changing lengths (spans index the original text)
+    low = text.lower() if text.isascii() else "".join(
+        c.lower() if len(c.lower()) == 1 else c for c in text)
+    low = low.replace("\u2019", "'")
+    toks: list[Tok] = []
+    for m in _TOKEN.finditer(low):
+        w, s, e = m.group(), m.start(), m.end()
+        if w in _CONTRACTIONS:
+            toks += [Tok(part, s, e) for part in _CONTRACTIONS[w]]
+        elif w.endswith("n't"):
+            toks += [Tok(w[:-3], s, e), Tok("not", s, e)]
+        elif w.endswith("'s"):  # possessive: "the mug's far side"
+            toks += [Tok(w[:-2], s, e - 2), Tok("'s", e - 2, e)]
+        else:
+            toks.append(Tok(w, s, e))
+    toks = _abbreviation_dots(toks, text)
+    words = [t.word for t in toks]
+    out: list[Tok] = []
+    i = 0
+    while i < len(toks):
+        if words[i] not in _NUMBERISH and not words[i][:1].isdigit():
+            out.append(toks[i])  # the common case: not a number
+            i += 1
+            continue
+        got = q.read_number_words(words, i)
+        digits = got is None and q.is_number(words[i])
+        if digits:
+            got = float(words[i]), i + 1
+        if got is not None:
+            value, j = got
+            word = words[i] if digits else f"{value:g}"
+            nxt = words[j] if j < len(words) else ""
+            unit_follows = nxt in q.UNIT_WORDS and not (nxt == "in" and words[i] == "one")
+            if unit_follows and not digits:
+                out.append(Tok(word, toks[i].start, toks[j - 1].end))
+                i = j
+                continue
+            if i > 0 and words[i - 1] == "for" and (nxt == "" or nxt in _CLAUSE_END):
+                # "hold it there for three": a bare count after "for" is seconds
+                out += [Tok(word, toks[i].start, toks[j - 1].end),
+                        Tok("s", toks[j - 1].end, toks[j - 1].end)]
+                i = j
+                continue
+        out.append(toks[i])
+        i += 1
+    merged: list[Tok] = []
+    words = [t.word for t in out]
+    i = 0
+    while i < len(out):
+        if words[i] in q.LENGTH_UNITS and i > 0 and q.is_number(words[i - 1]):
+            j = q.per_second(words, i + 1)
+            if j is not None:
+                merged.append(Tok(f"{words[i]}/s", out[i].start, out[j - 1].end))
+                i = j
+                continue
+        merged.append(out[i])
+        i += 1
+    return merged
+
+
+_NUMBERISH = frozenset(q.NUMBER_WORDS) | {"a", "an"}
+_CLAUSE_END = frozenset({".", ",", ";", "!", "?", "then", "and", "before", "after"})
+#: Abbreviated units written with a dot ("2 in. left of", "4 secs.", "3 ft.").
+_DOTTED = frozenset({"in", "ft", "sec", "secs", "min", "mins", "cm", "mm", "m", "s"})
+
+
+def _abbreviation_dots(toks: list[Tok], text: str) -> list[Tok]:
+    """Drop the dot of "2 in. left of ..." (a number, a unit, a dot, then a lower-case word)."""
+    out: list[Tok] = []
+    for k, t in enumerate(toks):
+        if (t.word == "." and 2 <= k < len(toks) - 1 and toks[k - 1].word in _DOTTED
+                and q.is_number(toks[k - 2].word) and text[toks[k + 1].start].islower()):
+            continue
+        out.append(t)
+    return out
+
+
+#: Word sequences that carry no content (politeness, hedges, asides), dropped wherever they stand.
+FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(sorted((tuple(p.split()) for p in (
+    "could you please", "could you", "can you please", "can you", "would you please",
+    "would you", "will you", "would you mind", "i need you to", "i want you to",
+    "i would like you to", "i would love you to", "go ahead and", "make sure to",
+    "make sure that", "make sure", "be sure to", "please make sure", "if you can",
+    "if you could", "if you do not mind", "thank you very much", "thank you so much",
+    "thanks a lot", "thanks so much", "many thanks", "cheers", "thank you", "thanks", "ok so",
+    "okay so", "hey",
+    "hi", "hello", "so that is it", "without touching anything else",
+    "without disturbing anything else", "without touching other things", "try to",
+    "for me", "please", "kindly", "carefully", "gently", "making sure that", "making sure",
+    "what i would like you to do is", "what i want you to do is", "what i need you to do is",
+    "here is what to do :", "your task is to", "the task is to", "your job is to",
+)), key=len, reverse=True))
+_FILLERS_BY_FIRST: dict[str, list[tuple[str, ...]]] = {}
+for _p in FILLER_PHRASES:
+    _FILLERS_BY_FIRST.setdefault(_p[0], []).append(_p)
+#: Hedges dropped before a number ("about 5 cm", "roughly 2 s").
+HEDGES = frozenset({"about", "around", "roughly", "approximately", "approx", "some",
+                    "circa", "nearly", "almost"})
+
+
+def drop_fillers(toks: list[Tok]) -> list[Tok]:
+    """``toks`` without filler phrases and hedges (see :data:`FILLER_PHRASES`, :data:`HEDGES`)."""
+    words = [t.word for t in toks]
+    out: list[Tok] = []
+    i = 0
+    while i < len(toks):
+        hit = next((p for p in _FILLERS_BY_FIRST.get(words[i], ())
+                    if tuple(words[i:i + len(p)]) == p), None)
+        if hit is not None:
+            i += len(hit)
+            continue
+        if not out and words[i] in ("so", "well", "alright", "right", "now", "ok", "okay") \
+                and i + 1 < len(words) and words[i + 1] == ",":  # a leading "so," / "well,"
+            i += 2
+            continue
+        if words[i] in HEDGES and i + 1 < len(words) and q.is_number(words[i + 1]):
+            i += 1
+            continue
+        if words[i] == "robot" and (i == 0 or words[i - 1] in (",", "hey", "ok", "okay")) \
+                and (i + 1 >= len(words) or words[i + 1] in (",", ":")):
+            i += 2 if i + 1 < len(words) else 1
+            continue
+        out.append(toks[i])
+        i += 1
+    return out
+
+
+def merge_compounds(toks: list[Tok], compounds: dict[tuple[str, ...], str]) -> list[Tok]:
+    """Join multi-word nouns of the scene ("paper towel" -> ``paper_towel``) into one token."""
+    if not compounds:
+        return toks
+    words = [t.word for t in toks]
+    longest = sorted(compounds, key=len, reverse=True)
+    out: list[Tok] = []
+    i = 0
+    firsts = {c[0] for c in longest}
+    while i < len(toks):
+        hit = None if words[i] not in firsts else next(
+            (c for c in longest if tuple(words[i:i + len(c)]) == c), None)
+        if hit is not None:
+            out.append(Tok(compounds[hit], toks[i].start, toks[i + len(hit) - 1].end))
+            i += len(hit)
+            continue
+        out.append(toks[i])
+        i += 1
+    return out
+
+
+__all__ = ["FILLER_PHRASES", "HEDGES", "SENTENCE_END", "Tok", "drop_fillers", "merge_compounds",
+           "tokenize"]
