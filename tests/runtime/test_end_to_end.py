@@ -178,4 +178,7 @@ def test_safe_height_violation_is_repaired_from_stl_feedback(tmp_path, capsys):
             beside = xy_dist(ee, r.observation[name]) - ent.geometry.radius - SCENE.platform.ee_radius
             over = ee[2] - (r.observation[name][2] + ent.geometry.height / 2) - new_clearance
             assert max(beside, over) >= 0, (r.step, name)
-    assert history[-1].events[-1].kind.value == "completion"
+    # the task ended on the settled world, after the last subtask's completion
+    assert history[-1].events[-1].kind.value == "settled"
+    done = [e for r in history for e in r.events if e.kind.value == "completion"]
+    assert done and done[-1].step <= history[-1].step

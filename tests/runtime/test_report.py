@@ -77,7 +77,8 @@ def test_run_spec_writes_every_artifact_and_succeeds(completed_run, capsys):
         assert (out / name).is_file() and (out / name).stat().st_size > 100, name
     recs = read_history(out / "history.jsonl")
     assert [r.step for r in recs] == list(range(len(recs))) and 20 < len(recs) < 200
-    assert recs[-1].events[-1].kind is EventKind.COMPLETION
+    # the arm reached the point with nothing moving: settled at the completing step
+    assert [e.kind for e in recs[-1].events] == [EventKind.COMPLETION, EventKind.SETTLED]
     w, h = png_size(out / "trajectory.png")
     assert (w, h) == (800, 640)
     w, h = png_size(out / "robustness.png")
@@ -86,6 +87,7 @@ def test_run_spec_writes_every_artifact_and_succeeds(completed_run, capsys):
     assert {"trajectory.png", "robustness.png", "video.mp4", "history.jsonl"} <= links(page)
     assert all(not link.startswith("/") for link in links(page))  # relative links only
     assert "<b id='status'>succeeded</b>" in page
+    assert "<table id='invariants'>" in page and "undisturbed.red_cube" in page
 
 
 def test_run_spec_video_has_front_camera_frames(completed_run):

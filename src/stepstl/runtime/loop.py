@@ -1,28 +1,43 @@
 """The System 1 closed loop: execute a compiled plan, monitor it, log it, recall on failure.
 
-Per control step of the active subtask (DESIGN.md, "Data flow")::
+:func:`run` builds an :class:`EpisodeRunner`, which owns the plan cursor, the history and the
+whole-task :class:`~stepstl.runtime.invariants.Supervisor` s; the active subtask is an
+:class:`ActiveSubtask`, which owns its clause monitors, its executor and its switching state.
+One control step (:meth:`EpisodeRunner.step`), each phase a short method (DESIGN.md,
+"Data flow")::
 
-    scene = env.observe(); state = env.robot_state()     live poses: references re-bind
-    z_t = subtask.signals(state, scene)                   the signal sample
-    verdicts = monitor each clause, and the formula       robust satisfaction intervals
-    events: violation (a clause's rho_hi < threshold) -> recall with Feedback
-            completion (see RunConfig.completion)      -> next subtask, or recall to replan
-            timeout (RunConfig.max_steps)              -> recall with Feedback
-            switch (SwitchRule trigger / hand-back)    -> the other executor starts
-    history.append(record)                                flushed to JSON Lines
-    action = executor.act(scene, state, subtask, k); env.step(action)
+    observe   scene = env.observe(); state = env.robot_state(); z_t = subtask.signals(...)
+    monitor   the clause monitors (robust satisfaction intervals) and every supervisor
+    decide    violation (a supervisor's check, then a clause, below the threshold) -> recall
+              completion (RunConfig.completion) -> next subtask / recall to replan / settle
+              timeout (RunConfig.max_steps)     -> recall with Feedback
+              switch (SwitchRule trigger / hand-back) -> the other executor starts
+    record    history.append(record)              flushed to JSON Lines
+    act       action = executor.act(scene, state, subtask, k)
+    step      env.step(action)
+
+After the last subtask the settle phase holds the arm still until every object is at rest
+(``RunConfig.settle_speed``), the supervisors still checking: finished goals are judged on the
+settled state, and only then is the task done. ``stop()`` (a Ctrl-C handler's flag) ends the
+episode at the next step as :attr:`EpisodeStatus.INTERRUPTED`.
+
+Plug-ins: an executor is a name in ``executors``; a switch rule comes per subtask index or from
+a function of the subtask (rules derived from the plan); a whole-task monitor (finished goals,
+objects not to disturb, a cost-based baseline) is a :class:`Supervisor` in ``supervisors``.
 
 Time anchors: a subtask that becomes active at task step ``s`` is monitored and optimized with
 ``subtask.formula_at(s)``, which shifts its task-anchored windows onto its own clock. A
 completed subtask hands over at the same step: the next subtask's first sample is the
 observation that completed the previous one.
 
-Only the clauses attached to the active subtask (its goal, its local constraints and the global
-ones the compiler copied into it) are monitored; clauses of other subtasks are not.
+The clauses attached to the active subtask (its goal, its local constraints and the global ones
+the compiler copied into it) are monitored with it; clauses of other subtasks are not, but a
+completed subtask's goal is kept by :class:`~stepstl.runtime.invariants.KeptGoals`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import statistics
 import time
@@ -39,6 +54,14 @@ from stepstl.errors import RuntimeLoopError, one_of
 from stepstl.runtime.config import RunConfig
 from stepstl.runtime.executors import Executor, Switcher, SwitchRule
 from stepstl.runtime.history import HistoryLog
+from stepstl.runtime.invariants import (
+    Check,
+    KeptGoals,
+    ObjectMotion,
+    Observation,
+    Supervisor,
+    Undisturbed,
+)
 from stepstl.runtime.records import (
     Event,
     EventKind,
@@ -72,8 +95,9 @@ class Env(Protocol):
 class EpisodeStatus(str, Enum):
     """How an episode ended."""
 
-    SUCCEEDED = "succeeded"  # every subtask completed
+    SUCCEEDED = "succeeded"  # every subtask completed and the settled world keeps every goal
     FAILED = "failed"        # a recall went unanswered (no handler, handler gave up, limit)
+    INTERRUPTED = "interrupted"  # stopped on request (Ctrl-C, SIGTERM) before it ended
 
 
 class SubtaskStatus(str, Enum):
@@ -82,6 +106,7 @@ class SubtaskStatus(str, Enum):
     COMPLETED = "completed"
     VIOLATED = "violated"
     TIMED_OUT = "timed_out"
+    INTERRUPTED = "interrupted"
 
 
 @dataclass(frozen=True)
@@ -134,6 +159,9 @@ class Recall:
     attempt: int
 
 
+#: Executor switching: per subtask index of the plan being executed, or derived from the subtask.
+Switches = Mapping[int, SwitchRule] | Callable[[PlanSubtask], "SwitchRule | None"]
+
 #: A recall handler: a new plan to continue with (from the current step), or None to give up
 #: (a violation or timeout then fails the episode; after a completion the loop just advances).
 RecallHandler = Callable[[Recall], "Plan | None"]
@@ -148,11 +176,13 @@ class Episode:
         outcomes: every subtask activation, in order.
         events: every event, in order.
         history: the last L history records.
-        feedback: the feedback of the recall that ended a failed episode (None on success).
+        feedback: the feedback of the recall that ended a failed episode (None on success or
+            interruption).
         steps: control steps executed (actions sent to the environment).
         act_times_s: wall time of every executor call, seconds.
         history_path: the JSON Lines file, or None.
         plan: the plan executed last (after replanning, the handler's).
+        settle_steps: steps of the settle phase after the last subtask completed.
     """
 
     status: EpisodeStatus
@@ -164,6 +194,7 @@ class Episode:
     act_times_s: tuple[float, ...]
     history_path: Path | None
     plan: Plan
+    settle_steps: int = 0
 
     @property
     def succeeded(self) -> bool:
@@ -194,10 +225,29 @@ def clause_formulas(subtask: PlanSubtask, start_step: int) -> tuple[Formula, ...
     return tuple(parts)
 
 
-class _Active:
-    """Monitors and recorded samples of the active subtask."""
+def default_supervisors(config: RunConfig) -> list[Supervisor]:
+    """The whole-task monitors ``config`` asks for: :class:`KeptGoals`, :class:`Undisturbed`."""
+    out: list[Supervisor] = []
+    if config.keep_goals:
+        out.append(KeptGoals(config.settle_speed))
+    if config.undisturbed:
+        out.append(Undisturbed(config.disturb_threshold, config.settle_speed))
+    return out
 
-    def __init__(self, subtask: PlanSubtask, start: int, threshold: float) -> None:
+
+class ActiveSubtask:
+    """One activation of a subtask: its clause monitors, recorded samples, executor, switching.
+
+    Args:
+        subtask: the subtask.
+        start: task step of its first sample (task-anchored windows shift by it).
+        threshold: the recall threshold (m).
+        executor: ``(name, executor)`` that starts it.
+        switcher: its switching state machine, or None.
+    """
+
+    def __init__(self, subtask: PlanSubtask, start: int, threshold: float,
+                 executor: tuple[str, Executor], switcher: Switcher | None = None) -> None:
         self.subtask = subtask
         self.start = start
         self.formula = subtask.formula_at(start)
@@ -209,6 +259,11 @@ class _Active:
         self.goals = [i for i, c in enumerate(subtask.clauses) if c.kind == "goal"]
         self.verdicts: list[Verdict] = []
         self.whole_verdict: Verdict | None = None
+        self.name, self.executor = executor
+        self.switcher = switcher
+        self.used = [self.name]
+        self.k = 0  # steps since the subtask started
+        self.executor.start(subtask, self.formula, {})
 
     def update(self, z: Mapping[str, float]) -> None:
         for ch in self.samples:
@@ -237,37 +292,443 @@ class _Active:
         pool = goals or open_ or list(range(len(self.verdicts)))
         return min(pool, key=lambda i: self.prefix_robustness(i))
 
+    def trace(self, drop_last: bool = False) -> dict[str, np.ndarray]:
+        """The samples recorded so far, ``{channel: (P,)}``."""
+        end = -1 if drop_last else None
+        return {ch: np.asarray(v[:end], float) for ch, v in self.samples.items()}
+
     def prefix_robustness(self, i: int) -> float:
         """Exact robustness of clause ``i`` on the samples so far, as if the trace ended now."""
-        trace = {ch: np.asarray(v, float) for ch, v in self.samples.items()}
-        return float(robustness(self.parts[i], trace))
+        return float(robustness(self.parts[i], self.trace()))
 
     def trace_robustness(self) -> tuple[float, dict[str, float]]:
-        trace = {ch: np.asarray(v, float) for ch, v in self.samples.items()}
+        trace = self.trace()
         whole = float(robustness(self.formula, trace))
         return whole, {lab: float(robustness(p, trace)) for lab, p in zip(self.labels, self.parts)}
+
+    def switch(self, z: Mapping[str, float], step: int,
+               resolve: Callable[[str], tuple[str, Executor]]) -> Event | None:
+        """Consult the switching rule; on a switch the new executor starts with the samples
+        recorded before this one (it records the current sample itself when it acts)."""
+        if self.switcher is None:
+            return None
+        new, why = self.switcher.update(z)
+        if why is None:
+            return None
+        event = Event(EventKind.SWITCH, step, self.subtask.index,
+                      f"{self.name} -> {new} ({why})", {"from": self.name, "to": new, "why": why})
+        self.name, self.executor = resolve(new)
+        self.executor.start(self.subtask, self.formula, self.trace(drop_last=True))
+        if self.name not in self.used:
+            self.used.append(self.name)
+        return event
+
+    def act(self, scene: Scene, state: RobotState) -> np.ndarray:
+        return np.asarray(self.executor.act(scene, state, self.subtask, self.k), dtype=np.float64)
+
+    def outcome(self, status: SubtaskStatus, end: int) -> SubtaskOutcome:
+        whole, per = self.trace_robustness()
+        s = self.subtask
+        return SubtaskOutcome(s.index, s.skill, s.description, status, self.start, end,
+                              tuple(self.used), whole, per, self.whole_verdict)
+
+
+@dataclass(frozen=True)
+class _Sample:
+    """What the observe phase saw at one step."""
+
+    scene: Scene
+    state: RobotState
+    z: Mapping[str, float]
+    obs: Observation
+
+
+@dataclass(frozen=True)
+class _Ending:
+    """What the decide phase concluded: the subtask's end, and the feedback a recall carries."""
+
+    status: SubtaskStatus
+    feedback: Feedback | None = None
+
+
+class EpisodeRunner:
+    """One episode: the plan cursor, the history, the supervisors and the active subtask.
+
+    Arguments as for :func:`run`. :meth:`run` executes it; :meth:`step` is one control step.
+    """
+
+    HOLD = "hold"  # the executor name recorded during the settle phase
+
+    def __init__(self, plan: Plan, env: Env, executors: Mapping[str, Executor], *,
+                 config: RunConfig, recall: RecallHandler | None = None,
+                 switches: Switches | None = None,
+                 supervisors: list[Supervisor] | None = None,
+                 substitute: str | None = "mpc", stop: Callable[[], bool] | None = None) -> None:
+        self.plan, self.env, self.executors, self.config = plan, env, executors, config
+        self.handler, self.switches, self.substitute, self.stop = recall, switches, substitute, stop
+        self.supervisors = default_supervisors(config) if supervisors is None else supervisors
+        self.length = config.history_records(plan.dt)
+        self.history = HistoryLog(self.length, config.history_path, overwrite=config.overwrite)
+        self.motion = ObjectMotion(config.steps(config.settle_window, plan.dt), plan.dt)
+        self.events: list[Event] = []
+        self.pending: list[Event] = []
+        self.outcomes: list[SubtaskOutcome] = []
+        self.act_times: list[float] = []
+        self.feedback: Feedback | None = None
+        self.status: EpisodeStatus | None = None  # None while running
+        self.failures = self.completions = 0  # recalls so far, by kind
+        self.t = 0
+        self.active: ActiveSubtask | None = None
+        self.settle_start: int | None = None  # task step the settle phase began, or None
+        self.last_action: np.ndarray | None = None
+        self.checks: list[Check] = []
+        self.starting: bool | None = None  # a subtask began: tell the supervisors (replanned?)
+        self._tracked = -1  # the last step the motion tracker saw
+        self._completed_early = False
+
+    # --- the episode -------------------------------------------------------------------
+
+    def run(self, *, seed: int | None = None, reset: bool = True) -> Episode:
+        """Execute the plan until it ends; the history file is closed whatever happens."""
+        try:
+            if reset:
+                self.env.reset(seed=seed)
+            self.begin(0)
+            while self.status is None:
+                self.step()
+        finally:
+            self.history.close()
+        settle = 0 if self.settle_start is None else self.t - self.settle_start
+        return Episode(self.status, tuple(self.outcomes), tuple(self.events),
+                       self.history.records, self.feedback, self.t, tuple(self.act_times),
+                       self.history.path, self.plan, settle)
+
+    def step(self) -> None:
+        """One control step: observe, monitor and decide, record, act, step the world."""
+        s = self.observe()
+        if self.stop is not None and self.stop():
+            self.interrupt(s)
+            return
+        ending = self.decide_settle(s) if self.settling else self.decide(s)
+        new_plan = self.recall(s, ending) if ending is not None else None
+        if self.finishes(ending, new_plan):
+            self.settle_at_once(s)
+        self.record(s)
+        if ending is not None:
+            self.end_subtask(s, ending, new_plan)
+        # a new subtask observes this same step again; the settle phase holds still at once
+        if self.status is None and (ending is None or self.settling):
+            self.step_world(self.act(s))
+
+    @property
+    def settling(self) -> bool:
+        return self.settle_start is not None
+
+    def finishes(self, ending: _Ending | None, new_plan: Plan | None) -> bool:
+        """Whether this step completes the plan's last subtask (the settle phase begins)."""
+        return (ending is not None and ending.status is SubtaskStatus.COMPLETED
+                and not self.settling and new_plan is None
+                and self.active.subtask.index + 1 == len(self.plan.subtasks))
+
+    # --- phases --------------------------------------------------------------------------
+
+    def begin(self, index: int, *, replanned: bool = False) -> None:
+        """Make subtask ``index`` of the plan active; the supervisors hear of it with its first
+        observation."""
+        sub = self.plan.subtasks[index]
+        rule = self.switch_rule(index, sub)
+        switcher = Switcher(rule) if rule is not None else None
+        named = self.resolve(rule.primary if rule is not None else sub.executor)
+        self.active = ActiveSubtask(sub, self.t, self.config.recall_threshold, named, switcher)
+        self.starting = replanned
+        self.pending.append(Event(EventKind.START, self.t, index,
+                                  f"start {sub.skill}: {sub.description}",
+                                  {"named": sub.executor, "executor": named[0],
+                                   "formula": str(self.active.formula)}))
+
+    def observe(self) -> _Sample:
+        """Read the world; the active subtask's monitors and the supervisors take the sample."""
+        scene = self.env.observe()
+        state = self.env.robot_state()
+        if self._tracked != self.t:  # a handover observes the same step twice
+            self.motion.update(scene)
+            self._tracked = self.t
+        a = self.active
+        z = {ch: float(v) for ch, v in a.subtask.signals(state, scene).items()}
+        obs = Observation(self.t, a.k, a.subtask, scene, state, self.motion, self.settling)
+        if self.starting is not None:
+            for sup in self.supervisors:
+                sup.start(self.plan, a.subtask, obs, replanned=self.starting)
+            self.starting = None
+        if not self.settling:
+            a.update(z)
+        self.checks = [c for sup in self.supervisors for c in sup.check(obs)]
+        return _Sample(scene, state, z, obs)
+
+    def decide(self, s: _Sample) -> _Ending | None:
+        """Violation (a supervisor's check first), completion, timeout, or a switch."""
+        a, cfg = self.active, self.config
+        broken = self.broken()
+        bad = a.violated()
+        if broken is not None:
+            fb = self.invariant_feedback(broken, s)
+            self.note(EventKind.VIOLATION, fb.text(), {"label": fb.label, "margin": fb.margin,
+                                                       "invariant": True})
+            return _Ending(SubtaskStatus.VIOLATED, fb)
+        if bad is not None:
+            fb = self.clause_feedback(Reason.VIOLATION, bad, s)
+            self.note(EventKind.VIOLATION, fb.text(), {"label": fb.label, "margin": fb.margin})
+            return _Ending(SubtaskStatus.VIOLATED, fb)
+        if a.complete(cfg.completion):
+            self.note(EventKind.COMPLETION, f"completed {a.subtask.description}",
+                      {"robustness": a.trace_robustness()[0]})
+            return _Ending(SubtaskStatus.COMPLETED)
+        if a.k + 1 >= cfg.max_steps:
+            fb = self.clause_feedback(Reason.TIMEOUT, a.least_robust_open(), s)
+            self.note(EventKind.TIMEOUT, fb.text(), {"label": fb.label, "margin": fb.margin})
+            return _Ending(SubtaskStatus.TIMED_OUT, fb)
+        event = a.switch(s.z, self.t, self.resolve)
+        if event is not None:
+            self.pending.append(event)
+        return None
+
+    def decide_settle(self, s: _Sample) -> _Ending | None:
+        """The settle phase: an invariant broken, every object at rest, or out of time."""
+        broken = self.broken()
+        a = self.active
+        if broken is not None:
+            fb = self.invariant_feedback(broken, s)
+            self.note(EventKind.VIOLATION, fb.text(), {"label": fb.label, "margin": fb.margin,
+                                                       "invariant": True})
+            return _Ending(SubtaskStatus.VIOLATED, fb)
+        moving = self.moving()
+        waited = self.t - self.settle_start
+        if not moving:
+            self.settled(waited)
+            return None
+        limit = self.config.steps(self.config.settle_timeout, self.plan.dt)
+        if waited < limit:
+            return None
+        fast = max(moving.values())
+        margin = self.config.settle_speed - fast
+        fb = Feedback(reason=Reason.TIMEOUT, subtask=a.subtask.index,
+                      description=a.subtask.description, constraint=None, label="settle",
+                      rho_lo=margin, rho_hi=margin, margin=margin,
+                      threshold=self.config.recall_threshold, step=self.t, local_step=a.k,
+                      signals=s.z, robot=robot_summary(s.state), scene=s.scene)
+        self.note(EventKind.TIMEOUT,
+                  f"{', '.join(sorted(moving))} still moving ({fast:.3g} m/s) "
+                  f"{self.config.settle_timeout:g} s after the last subtask completed",
+                  {"label": "settle", "margin": margin, "moving": sorted(moving)})
+        return _Ending(SubtaskStatus.TIMED_OUT, fb)
+
+    def moving(self) -> dict[str, float]:
+        """``{entity: speed}`` of every entity not yet at rest."""
+        speeds = {n: self.motion.speed(n) for n in self.motion.names()}
+        return {n: v for n, v in speeds.items() if v >= self.config.settle_speed}
+
+    def settled(self, waited: int) -> None:
+        self.note(EventKind.SETTLED, f"every object at rest after {waited} steps; the finished "
+                  "goals hold on the settled state",
+                  {"steps": waited, "checks": {c.label: c.margin for c in self.checks}})
+        self.status = EpisodeStatus.SUCCEEDED
+
+    def settle_at_once(self, s: _Sample) -> None:
+        """The last subtask completes on this sample: when the world is already at rest and
+        every invariant (its own goal now kept too) holds, the task is done at this step."""
+        for sup in self.supervisors:
+            sup.complete(self.active.subtask, s.obs)
+        self._completed_early = True
+        if self.config.settle_timeout == 0:
+            self.note(EventKind.SETTLED, "no settle phase (RunConfig.settle_timeout = 0)",
+                      {"steps": 0, "checks": {}})
+            self.status = EpisodeStatus.SUCCEEDED
+            return
+        obs = dataclasses.replace(s.obs, settling=True)
+        checks = [c for sup in self.supervisors for c in sup.check(obs)]
+        if not self.moving() and all(c.margin >= self.config.recall_threshold for c in checks):
+            self.checks = checks
+            self.settled(0)
+
+    def recall(self, s: _Sample, ending: _Ending) -> Plan | None:
+        """Hand a failure (or, with ``on_satisfied="replan"``, a completion) to the handler."""
+        fb = ending.feedback
+        if fb is None and (self.config.on_satisfied != "replan" or self.settling):
+            return None
+        if fb is None:
+            fb = self.clause_feedback(Reason.COMPLETED, None, s)
+            self.completions += 1
+        else:
+            self.failures += 1  # completions do not use up the recall budget
+        self.note(EventKind.RECALL, fb.text(), {"reason": fb.reason.value})
+        answered = fb.reason is Reason.COMPLETED or self.failures <= self.config.max_recalls
+        if self.handler is None or not answered:
+            return None
+        context = self.history.tail(self.length - 1) + (self.make_record(s),)
+        new_plan = _ask(self.handler, Recall(fb, self.plan, context,
+                                             self.failures + self.completions))
+        if new_plan is not None:
+            self.note(EventKind.REPLAN,
+                      f"continuing with a new plan of {len(new_plan.subtasks)} subtasks",
+                      {"subtasks": [f"{x.skill}: {x.description}" for x in new_plan.subtasks],
+                       "formulas": [str(x.formula) for x in new_plan.subtasks],
+                       # a planner-backed handler says what it changed and why
+                       "revisions": list(getattr(self.handler, "last_revisions", []))})
+        return new_plan
+
+    def record(self, s: _Sample) -> None:
+        """Append this step's record (with the events so far) to the history."""
+        self.history.append(self.make_record(s))
+        self.events.extend(self.pending)
+        self.pending = []
+
+    def end_subtask(self, s: _Sample, ending: _Ending, new_plan: Plan | None) -> None:
+        """Move the plan cursor: the next subtask, the new plan, the settle phase, or the end."""
+        a = self.active
+        if not self.settling:
+            self.outcomes.append(a.outcome(ending.status, self.t))
+            log.info("subtask %d %s at step %d (rho %.4g)", a.subtask.index,
+                     ending.status.value, self.t, self.outcomes[-1].robustness)
+            if ending.status is SubtaskStatus.COMPLETED and not self._completed_early:
+                for sup in self.supervisors:
+                    sup.complete(a.subtask, s.obs)
+        self._completed_early = False
+        if new_plan is not None:
+            self.plan = new_plan
+            self.settle_start = None
+            self.begin(0, replanned=True)
+        elif ending.status is SubtaskStatus.COMPLETED:
+            if a.subtask.index + 1 < len(self.plan.subtasks):
+                self.begin(a.subtask.index + 1)
+            elif self.status is None:
+                self.settle_start = self.t  # hold still until the world is at rest
+        else:
+            self.feedback = ending.feedback
+            self.status = EpisodeStatus.FAILED
+
+    def act(self, s: _Sample) -> np.ndarray:
+        """The executor's action (during the settle phase: hold still, gripper as it was)."""
+        if self.settling:
+            hold = np.zeros(5)
+            hold[4] = (float(self.last_action[4]) if self.last_action is not None
+                       else float(np.asarray(s.state.gripper_width)))
+            return hold
+        t0 = time.perf_counter()
+        action = self.active.act(s.scene, s.state)
+        self.act_times.append(time.perf_counter() - t0)
+        self.last_action = action
+        return action
+
+    def step_world(self, action: np.ndarray) -> None:
+        self.env.step(action)
+        self.t += 1
+        self.active.k += 1
+
+    def interrupt(self, s: _Sample) -> None:
+        """Stop on request: record what ran and end as interrupted."""
+        a = self.active
+        self.note(EventKind.INTERRUPTED, f"interrupted at step {self.t}", {})
+        self.record(s)
+        if not self.settling:
+            self.outcomes.append(a.outcome(SubtaskStatus.INTERRUPTED, self.t))
+        self.status = EpisodeStatus.INTERRUPTED
+
+    # --- helpers -------------------------------------------------------------------------
+
+    def note(self, kind: EventKind, detail: str, data: Mapping[str, Any]) -> None:
+        self.pending.append(Event(kind, self.t, self.active.subtask.index, detail, data))
+
+    def broken(self) -> Check | None:
+        bad = [c for c in self.checks if c.margin < self.config.recall_threshold]
+        return min(bad, key=lambda c: c.margin) if bad else None
+
+    def resolve(self, name: str) -> tuple[str, Executor]:
+        if name in self.executors:
+            return name, self.executors[name]
+        if self.substitute is not None and self.substitute in self.executors:
+            log.info("no executor %r given; %r runs the subtask", name, self.substitute)
+            return self.substitute, self.executors[self.substitute]
+        raise RuntimeLoopError(
+            f"no executor named {name!r}; executors given: {one_of(self.executors)}"
+            + ("" if self.substitute is None else f" (substitute {self.substitute!r} missing too)")
+        )
+
+    def switch_rule(self, index: int, sub: PlanSubtask) -> SwitchRule | None:
+        if self.switches is None:
+            return None
+        if callable(self.switches) and not isinstance(self.switches, Mapping):
+            return self.switches(sub)
+        return self.switches.get(index)
+
+    def clause_feedback(self, reason: Reason, idx: int | None, s: _Sample) -> Feedback:
+        a = self.active
+        sub = a.subtask
+        if idx is None:
+            v = a.whole_verdict
+            clause, label = None, None
+            margin = float(robustness(a.formula, a.trace()))
+        else:
+            v = a.verdicts[idx]
+            clause, label = sub.clauses[idx], a.labels[idx]
+            margin = a.prefix_robustness(idx)
+        return Feedback(reason=reason, subtask=sub.index, description=sub.description,
+                        constraint=clause, label=label, rho_lo=v.rho_lo, rho_hi=v.rho_hi,
+                        margin=margin, threshold=self.config.recall_threshold, step=self.t,
+                        local_step=a.k, signals=s.z, robot=robot_summary(s.state),
+                        scene=s.scene)
+
+    def invariant_feedback(self, check: Check, s: _Sample) -> Feedback:
+        sub = self.active.subtask
+        return Feedback(reason=Reason.VIOLATION, subtask=sub.index, description=sub.description,
+                        constraint=check.clause, label=check.label, rho_lo=check.margin,
+                        rho_hi=check.margin, margin=check.margin,
+                        threshold=self.config.recall_threshold, step=self.t,
+                        local_step=self.active.k, signals=s.z, robot=robot_summary(s.state),
+                        scene=s.scene)
+
+    def make_record(self, s: _Sample) -> HistoryRecord:
+        a = self.active
+        settle = self.settling
+        return HistoryRecord(
+            step=self.t, time=self.t * self.plan.dt, subtask=a.subtask.index, local_step=a.k,
+            description=("settle: waiting for the objects to come to rest" if settle
+                         else a.subtask.description),
+            executor=self.HOLD if settle else a.name,
+            observation=observation_summary(s.scene), robot=robot_summary(s.state),
+            signals=s.z, robustness={} if settle else a.robustness(),
+            events=tuple(self.pending), invariants={c.label: c.margin for c in self.checks})
 
 
 def run(plan: Plan, env: Env, executors: Mapping[str, Executor] | None = None, *,
         config: RunConfig | None = None, recall: RecallHandler | None = None,
-        switches: Mapping[int, SwitchRule] | None = None, seed: int | None = None,
-        reset: bool = True, substitute: str | None = "mpc") -> Episode:
-    """Execute ``plan`` in ``env`` until every subtask completes or a recall goes unanswered.
+        switches: Switches | None = None, seed: int | None = None,
+        reset: bool = True, substitute: str | None = "mpc",
+        supervisors: list[Supervisor] | None = None,
+        stop: Callable[[], bool] | None = None) -> Episode:
+    """Execute ``plan`` in ``env`` until every subtask completes and the world is at rest, or a
+    recall goes unanswered, or ``stop()`` says so.
 
     Args:
         plan: the compiled plan.
         env: the environment (:class:`Env`); its ``observe()`` poses are re-read every step.
         executors: name -> executor; default ``{"mpc": MpcExecutor(dt=plan.dt)}``.
-        config: loop settings (history length and file, step budget, threshold, ...);
-            default ``RunConfig()``.
+        config: loop settings (history length and file, step budget, threshold, settle phase,
+            invariants, ...); default ``RunConfig()``.
         recall: the recall handler (a later issue supplies System 2's); without one a violation
             or timeout ends the episode as failed with its feedback.
-        switches: subtask index -> :class:`SwitchRule` (primary, fallback, trigger, hand-back).
+        switches: executor switching: subtask index -> :class:`SwitchRule` (primary, fallback,
+            trigger, hand-back), or a function of the :class:`PlanSubtask` returning its rule or
+            None (rules derived from the plan).
         seed: passed to ``env.reset``.
         reset: reset the environment first (False: continue from its current state).
         substitute: executor used for a subtask whose named executor (``subtask.executor``) is
             not in ``executors`` -- ``"mpc"`` makes MPC-only runs of plans that name a policy;
             None raises instead.
+        supervisors: the whole-task monitors (:class:`Supervisor`); default
+            :func:`default_supervisors` of ``config`` (finished goals kept, objects not to
+            disturb); ``[]`` for none.
+        stop: polled once a step; True ends the episode as interrupted after recording the
+            step (a signal handler's flag).
 
     Returns:
         the :class:`Episode`.
@@ -292,137 +753,10 @@ def run(plan: Plan, env: Env, executors: Mapping[str, Executor] | None = None, *
         from stepstl.runtime.executors import MpcExecutor
 
         executors = {"mpc": MpcExecutor(dt=plan.dt)}
-    switches = dict(switches or {})
-
-    def executor(name: str) -> tuple[str, Executor]:
-        if name in executors:
-            return name, executors[name]
-        if substitute is not None and substitute in executors:
-            log.info("no executor %r given; %r runs the subtask", name, substitute)
-            return substitute, executors[substitute]
-        raise RuntimeLoopError(
-            f"no executor named {name!r}; executors given: {one_of(executors)}"
-            + ("" if substitute is None else f" (substitute {substitute!r} missing too)")
-        )
-
-    history = HistoryLog(config.history_length, config.history_path, overwrite=config.overwrite)
-    events: list[Event] = []
-    outcomes: list[SubtaskOutcome] = []
-    act_times: list[float] = []
-    feedback: Feedback | None = None
-    status = EpisodeStatus.SUCCEEDED
-    failures = completions = 0  # recalls so far, by kind
-    t = 0
-    try:
-        if reset:
-            env.reset(seed=seed)
-        i = 0
-        while i < len(plan.subtasks):
-            sub = plan.subtasks[i]
-            active = _Active(sub, t, config.recall_threshold)
-            rule = switches.get(i)
-            switcher = Switcher(rule) if rule is not None else None
-            name, ex = executor(rule.primary if rule is not None else sub.executor)
-            ex.start(sub, active.formula, {})
-            used = [name]
-            pending = [Event(EventKind.START, t, i, f"start {sub.skill}: {sub.description}",
-                             {"named": sub.executor, "executor": name,
-                              "formula": str(active.formula)})]
-            k = 0
-            next_index: int | None = None
-            while True:
-                scene = env.observe()
-                state = env.robot_state()
-                z = {ch: float(v) for ch, v in sub.signals(state, scene).items()}
-                active.update(z)
-                ended: SubtaskStatus | None = None
-                fb: Feedback | None = None
-                bad = active.violated()
-                if bad is not None:
-                    ended = SubtaskStatus.VIOLATED
-                    fb = _feedback(Reason.VIOLATION, active, bad, config, t, k, z, state, scene)
-                    pending.append(Event(EventKind.VIOLATION, t, i, fb.text(),
-                                         {"label": fb.label, "margin": fb.margin}))
-                elif active.complete(config.completion):
-                    ended = SubtaskStatus.COMPLETED
-                    pending.append(Event(EventKind.COMPLETION, t, i,
-                                         f"completed {sub.description}",
-                                         {"robustness": active.trace_robustness()[0]}))
-                elif k + 1 >= config.max_steps:
-                    ended = SubtaskStatus.TIMED_OUT
-                    fb = _feedback(Reason.TIMEOUT, active, active.least_robust_open(), config, t,
-                                   k, z, state, scene)
-                    pending.append(Event(EventKind.TIMEOUT, t, i, fb.text(),
-                                         {"label": fb.label, "margin": fb.margin}))
-                elif switcher is not None:
-                    new, why = switcher.update(z)
-                    if why is not None:
-                        pending.append(Event(EventKind.SWITCH, t, i, f"{name} -> {new} ({why})",
-                                             {"from": name, "to": new, "why": why}))
-                        name, ex = executor(new)
-                        # the new executor records the current sample itself when it acts
-                        past = {ch: np.asarray(v[:-1], float)
-                                for ch, v in active.samples.items()}
-                        ex.start(sub, active.formula, past)
-                        if name not in used:
-                            used.append(name)
-                new_plan: Plan | None = None
-                if ended is not None and (fb is not None or config.on_satisfied == "replan"):
-                    if fb is None:
-                        fb = _feedback(Reason.COMPLETED, active, None, config, t, k, z, state,
-                                       scene)
-                        completions += 1
-                    else:
-                        failures += 1  # completions do not use up the recall budget
-                    pending.append(Event(EventKind.RECALL, t, i, fb.text(),
-                                         {"reason": fb.reason.value}))
-                    answered = fb.reason is Reason.COMPLETED or failures <= config.max_recalls
-                    if recall is not None and answered:
-                        now = _record(t, plan.dt, i, k, sub, name, scene, state, z, active,
-                                      pending)
-                        context = history.tail(config.history_length - 1) + (now,)
-                        new_plan = _ask(recall, Recall(fb, plan, context, failures + completions))
-                    if new_plan is not None:
-                        pending.append(Event(
-                            EventKind.REPLAN, t, i,
-                            f"continuing with a new plan of {len(new_plan.subtasks)} subtasks",
-                            {"subtasks": [f"{s.skill}: {s.description}"
-                                          for s in new_plan.subtasks],
-                             "formulas": [str(s.formula) for s in new_plan.subtasks],
-                             # a planner-backed handler says what it changed and why
-                             "revisions": list(getattr(recall, "last_revisions", []))}))
-                history.append(_record(t, plan.dt, i, k, sub, name, scene, state, z, active,
-                                       pending))
-                events.extend(pending)
-                pending = []
-                if ended is not None:
-                    whole, per = active.trace_robustness()
-                    outcomes.append(SubtaskOutcome(i, sub.skill, sub.description, ended,
-                                                   active.start, t, tuple(used), whole, per,
-                                                   active.whole_verdict))
-                    log.info("subtask %d %s at step %d (rho %.4g)", i, ended.value, t, whole)
-                    if new_plan is not None:
-                        plan = new_plan
-                        next_index = 0
-                    elif ended is SubtaskStatus.COMPLETED:
-                        next_index = i + 1
-                    else:
-                        feedback = fb
-                        status = EpisodeStatus.FAILED
-                    break
-                t0 = time.perf_counter()
-                action = np.asarray(ex.act(scene, state, sub, k), dtype=np.float64)
-                act_times.append(time.perf_counter() - t0)
-                env.step(action)
-                t += 1
-                k += 1
-            if next_index is None:
-                break
-            i = next_index
-    finally:
-        history.close()
-    return Episode(status, tuple(outcomes), tuple(events), history.records, feedback, t,
-                   tuple(act_times), history.path, plan)
+    runner = EpisodeRunner(plan, env, executors, config=config, recall=recall,
+                           switches=switches, supervisors=supervisors, substitute=substitute,
+                           stop=stop)
+    return runner.run(seed=seed, reset=reset)
 
 
 def _ask(handler: RecallHandler, context: Recall) -> Plan | None:
@@ -433,30 +767,3 @@ def _ask(handler: RecallHandler, context: Recall) -> Plan | None:
             f"{type(answer).__name__}"
         )
     return answer
-
-
-def _feedback(reason: Reason, active: _Active, idx: int | None, config: RunConfig, t: int,
-              k: int, z: Mapping[str, float], state: RobotState, scene: Scene) -> Feedback:
-    sub = active.subtask
-    if idx is None:
-        v = active.whole_verdict
-        clause, label = None, None
-        margin = float(robustness(active.formula, {ch: np.asarray(x, float)
-                                                   for ch, x in active.samples.items()}))
-    else:
-        v = active.verdicts[idx]
-        clause, label = sub.clauses[idx], active.labels[idx]
-        margin = active.prefix_robustness(idx)
-    return Feedback(reason=reason, subtask=sub.index, description=sub.description,
-                    constraint=clause, label=label, rho_lo=v.rho_lo, rho_hi=v.rho_hi,
-                    margin=margin, threshold=config.recall_threshold, step=t, local_step=k,
-                    signals=z, robot=robot_summary(state), scene=scene)
-
-
-def _record(t: int, dt: float, i: int, k: int, sub: PlanSubtask, executor: str, scene: Scene,
-            state: RobotState, z: Mapping[str, float], active: _Active,
-            events: list[Event]) -> HistoryRecord:
-    return HistoryRecord(step=t, time=t * dt, subtask=i, local_step=k,
-                         description=sub.description, executor=executor,
-                         observation=observation_summary(scene), robot=robot_summary(state),
-                         signals=z, robustness=active.robustness(), events=tuple(events))

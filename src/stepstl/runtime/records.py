@@ -28,13 +28,15 @@ class EventKind(str, Enum):
     SWITCH = "switch"          # the executor was switched (fallback taken or handed back)
     RECALL = "recall"          # System 2 was recalled with Feedback
     REPLAN = "replan"          # a recall handler returned a new plan; the loop continues on it
+    SETTLED = "settled"        # the plan is done and every object is at rest: goals judged
+    INTERRUPTED = "interrupted"  # the run was asked to stop (Ctrl-C / SIGTERM)
 
 
 class Reason(str, Enum):
     """Why System 2 is recalled."""
 
     VIOLATION = "violation"  # a constraint's robustness fell below the threshold
-    TIMEOUT = "timeout"      # the subtask did not complete within its step budget
+    TIMEOUT = "timeout"      # the subtask (or the settle phase) ran out of time
     COMPLETED = "completed"  # the subtask completed and the user asked to replan after each
 
 
@@ -167,6 +169,9 @@ class HistoryRecord:
         robustness: ``{label: (rho_lo, rho_hi)}`` for every active clause and ``"formula"``
             (the whole subtask formula).
         events: what happened at this step.
+        invariants: ``{label: margin}`` of the whole-task invariants judged at this step
+            (finished goals kept, ``"kept.<subtask>.<clause>.goal"``; objects not to disturb,
+            ``"undisturbed.<object>"``; see :mod:`stepstl.runtime.invariants`), m.
     """
 
     step: int
@@ -180,9 +185,10 @@ class HistoryRecord:
     signals: Mapping[str, float]
     robustness: Mapping[str, tuple[float, float]]
     events: tuple[Event, ...] = ()
+    invariants: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("observation", "robot", "signals", "robustness"):
+        for name in ("observation", "robot", "signals", "robustness", "invariants"):
             object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
 
     def to_dict(self) -> dict[str, Any]:
@@ -196,6 +202,7 @@ class HistoryRecord:
             "robustness": {k: [json_number(lo), json_number(hi)]
                            for k, (lo, hi) in self.robustness.items()},
             "events": [e.to_dict() for e in self.events],
+            "invariants": {k: json_number(v) for k, v in self.invariants.items()},
         }
 
     @classmethod
@@ -215,6 +222,7 @@ class HistoryRecord:
                       e.get("data", {}))
                 for e in data["events"]
             ),
+            invariants={k: from_json_number(v) for k, v in data.get("invariants", {}).items()},
         )
 
 

@@ -39,7 +39,8 @@ ROLE_COLORS = {Role.MANIPULATED: "tab:blue", Role.SUPPORT: "tab:olive",
 EVENT_STYLE = {EventKind.START: ("o", "black"), EventKind.COMPLETION: ("*", "tab:green"),
                EventKind.VIOLATION: ("X", "tab:red"), EventKind.TIMEOUT: ("s", "tab:orange"),
                EventKind.SWITCH: ("D", "tab:purple"), EventKind.RECALL: ("v", "tab:brown"),
-               EventKind.REPLAN: ("^", "tab:cyan")}
+               EventKind.REPLAN: ("^", "tab:cyan"), EventKind.SETTLED: ("P", "tab:olive"),
+               EventKind.INTERRUPTED: ("x", "tab:gray")}
 #: Default avoid margin (m) when the plan does not say (matches the ``avoid`` predicate).
 _AVOID_MARGIN = 0.05
 
@@ -265,11 +266,14 @@ def _link(name: str | None, text: str) -> str:
 
 
 def write_html(path: str | Path, plan: Plan, episode: Episode | None, *,
-               files: dict[str, str | None], overwrite: bool = False) -> Path:
+               files: dict[str, str | None], overwrite: bool = False,
+               records: Sequence[HistoryRecord] = ()) -> Path:
     """Write the report page.
 
     Args:
         files: ``{"trajectory" | "robustness" | "video" | "history": relative name or None}``.
+        records: the history records; their whole-task invariants (finished goals kept,
+            objects not to disturb) are tabulated: least margin, when, and the last one.
 
     Raises:
         OutputExistsError: ``path`` exists and ``overwrite`` is false.
@@ -290,6 +294,9 @@ def write_html(path: str | Path, plan: Plan, episode: Episode | None, *,
                          f"<td>{esc(o.status.value)}</td><td>{o.start_step}-{o.end_step}</td>"
                          f"<td>{o.robustness:.4g}</td></tr>")
         parts.append("</table>")
+        if episode.status.value == "interrupted":
+            parts.append("<p id='interrupted'>The run was interrupted (Ctrl-C or SIGTERM): "
+                         "this report covers the steps that ran.</p>")
         recalls = episode.events_of(EventKind.RECALL)
         if recalls or episode.feedback is not None:
             parts.append("<h2>Recall feedback</h2>")
@@ -297,6 +304,7 @@ def write_html(path: str | Path, plan: Plan, episode: Episode | None, *,
                 parts.append(f"<pre>step {e.step}: {esc(e.detail)}</pre>")
             if episode.feedback is not None and not recalls:
                 parts.append(f"<pre>{esc(episode.feedback.text())}</pre>")
+    parts += _invariants_table(records)
     parts.append("<h2>Files</h2><ul>")
     for key, text in (("trajectory", "trajectory plot"), ("robustness", "robustness plot"),
                       ("video", "front camera video"), ("history", "history (JSON Lines)")):
@@ -324,6 +332,30 @@ def write_html(path: str | Path, plan: Plan, episode: Episode | None, *,
     return path
 
 
+def _invariants_table(records: Sequence[HistoryRecord]) -> list[str]:
+    """Rows of the whole-task invariants: least margin (and its step), last margin."""
+    least: dict[str, tuple[float, int]] = {}
+    final: dict[str, float] = {}
+    for r in records:
+        for k, v in r.invariants.items():
+            if k not in least or v < least[k][0]:
+                least[k] = (v, r.step)
+            final[k] = v
+    if not least:
+        return []
+    out = ["<h2>Whole-task invariants</h2>",
+           ("<p>Finished goals kept (<code>kept.*</code>) and objects not to disturb "
+            "(<code>undisturbed.*</code>), margins in metres (negative: broken).</p>"),
+           ("<table id='invariants'><tr><th>invariant</th><th>least margin</th>"
+            "<th>at step</th><th>last margin</th></tr>")]
+    for k in sorted(least, key=lambda k: least[k][0]):
+        v, step = least[k]
+        out.append(f"<tr><td>{html.escape(k)}</td><td>{v:.4g}</td><td>{step}</td>"
+                   f"<td>{final[k]:.4g}</td></tr>")
+    out.append("</table>")
+    return out
+
+
 def write_report(out_dir: str | Path, plan: Plan, scene: Scene,
                  records: Sequence[HistoryRecord], episode: Episode | None = None, *,
                  video_path: str | Path | None = None, history_path: str | Path | None = None,
@@ -349,7 +381,8 @@ def write_report(out_dir: str | Path, plan: Plan, scene: Scene,
     files: dict[str, Any] = {"trajectory": TRAJECTORY_PNG, "robustness": ROBUSTNESS_PNG,
                              "video": _relative(video_path, out),
                              "history": _relative(history_path, out)}
-    return write_html(out / INDEX_HTML, plan, episode, files=files, overwrite=overwrite)
+    return write_html(out / INDEX_HTML, plan, episode, files=files, overwrite=overwrite,
+                      records=records)
 
 
 def _relative(path: str | Path | None, base: Path) -> str | None:
