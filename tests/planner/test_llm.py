@@ -410,8 +410,9 @@ def test_recall_prompt_carries_feedback_previous_spec_and_history(server, scene)
     assert recall.formulas[1] in text
     assert '"margin": -0.0123' in text and "Scene at that step" in text
     assert '"step":212' in text and '"fell below"' in text
-    assert '"step":202' not in text  # only the last 10 records
-    assert "(3 earlier records omitted)" in text
+    # all L records summarized: robustness sampled at 8 steps, not 13 raw lines
+    assert "13 records, steps 200..212" in text and "sampled at 8 of them" in text
+    assert text.count('"robustness":{"1.goal"') == 8
     assert "return the remaining task only" in text.lower()
     assert "revisions" in text and "change only the parameters" in text.lower()
     assert '"observation"' not in text  # the excerpt is compact

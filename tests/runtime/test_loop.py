@@ -366,3 +366,36 @@ def test_time_windowed_subtask_completes_inside_its_window():
     assert done.status is SubtaskStatus.COMPLETED and done.robustness > 0
     assert window.lo <= ep.steps <= window.hi
     assert min(r.signals["avoid.stove"] for r in ep.history) >= 0
+
+
+def test_one_history_length_is_used_all_the_way_to_the_planner(plan):
+    # L = 0.2 s = 10 records: the loop's buffer, the recall context and what the planner gets
+    from stepstl.errors import PlannerError
+    from stepstl.planner import PlanRequest
+    from stepstl.runtime import Replanner
+    from stepstl.spec import TaskSpec
+
+    seen = []
+
+    class Capture:
+        name = "capture"
+
+        def plan(self, request):
+            seen.append(request.recall)
+            raise PlannerError("no answer")
+
+    spec = TaskSpec.model_validate(reach_avoid_spec())
+    replanner = Replanner(Capture(), PlanRequest(spec.instruction, tabletop_scene()), spec)
+    contexts = []
+
+    def handler(rc):
+        contexts.append(rc)
+        return replanner(rc)
+
+    ep = run(plan, PointEnv(), {"mpc": Straight(TARGET)}, recall=handler,
+             config=RunConfig(history_length="0.2 s"))
+    assert len(ep.history) == 10 and ep.steps > 10
+    assert len(contexts[0].history) == 10 and contexts[0].history[-1].step == ep.steps
+    assert len(seen[0].history) == 10  # Replanner passes all L records, no cut of its own
+    assert seen[0].history[-1]["step"] == ep.steps
+    assert RunConfig(history_length=7).history_records(0.02) == 7

@@ -23,6 +23,12 @@ a task-anchored window is over    :class:`~stepstl.errors.ReplanError`: the inst
                                   what the user asked for
 ================================  =====================================================
 
+The recall history (the loop's last L records, ``RunConfig.history_length``) is read where it
+helps: a clearance or margin is raised by the least margin the clause's channel reached in the
+history, when that is lower than the feedback's (a recall above a positive threshold, or a
+clause that dipped deeper earlier), and every revision's reason cites what the history showed:
+the step at which the clause's robustness began to fall and the least margin reached.
+
 Only the failed subtask (and what it depends on) is touched; every other subtask and every
 other parameter is left exactly as it was -- the seed's point that structured feedback allows a
 targeted correction, where scalar feedback invites re-generating the whole plan.
@@ -39,6 +45,7 @@ import numpy as np
 
 from stepstl.errors import PlannerError, ReplanError, StepError
 from stepstl.planner.base import PlanRequest
+from stepstl.planner.history import Least, summarize
 from stepstl.skills.units import UnitProblem, quantity
 from stepstl.spec import Revision, Subtask, TaskSpec, validate
 from stepstl.spec.issues import format_issues
@@ -75,7 +82,8 @@ def repair(request: PlanRequest) -> TaskSpec:
     revisions = list(prev.revisions)
     new: list[Revision] = []  # this repair's changes, paths in the remaining spec
     scene = fb.scene if getattr(fb, "scene", None) is not None else request.scene
-    why = _why(fb)
+    least = _least_in_history(ctx, fb)
+    why = _why(fb) + _history_note(ctx, fb, least, request.scene.platform.dt)
 
     kind = None if fb.constraint is None else fb.constraint.kind
     reason = getattr(fb.reason, "value", fb.reason)
@@ -87,7 +95,8 @@ def repair(request: PlanRequest) -> TaskSpec:
 
     if kind in ("safe_height", "avoid"):
         field = "clearance" if kind == "safe_height" else "margin"
-        raise_by = max(0.0, float(fb.threshold) - float(fb.margin)) + SAFETY
+        low = float(fb.margin) if least is None else min(float(fb.margin), least[1].value)
+        raise_by = max(0.0, float(fb.threshold) - low) + SAFETY
         where, index = _constraint_at(fb.constraint.source, prev)
         old_c = constraints[index] if where is None else subtasks[where].constraints[index]
         old = _length(getattr(old_c, field), f"{kind} {field}")
@@ -103,8 +112,9 @@ def repair(request: PlanRequest) -> TaskSpec:
             path = f"$.subtasks[{where - done}].constraints[{index}].{field}"
         new.append(Revision(
             path=path, old=old, new=value,
-            reason=f"{why}: raised {field} by the violated margin "
-                   f"{raise_by - SAFETY:.4g} m plus {SAFETY:g} m"))
+            reason=f"{why}: raised {field} by the "
+                   f"{'least margin in the history' if low < float(fb.margin) else 'violated margin'}"
+                   f" {raise_by - SAFETY:.4g} m plus {SAFETY:g} m"))
     else:
         new.append(Revision(
             path=f"$.subtasks[{failed - done}]", old=None, new=None,
@@ -182,6 +192,31 @@ def _why(fb: Any) -> str:
     reason = getattr(fb.reason, "value", fb.reason)
     return (f"{reason} of {what} in subtask {fb.subtask} at step {fb.step}, margin "
             f"{float(fb.margin):.4g} against threshold {float(fb.threshold):g}")
+
+
+def _least_in_history(ctx: Any, fb: Any) -> tuple[str, Least] | None:
+    """The violated clause's channel with the least margin in the recall history, or None."""
+    if not ctx.history or fb.constraint is None:
+        return None
+    lows = summarize(ctx.history).least_signal
+    found = [(c, lows[c]) for c in sorted(fb.constraint.formula.signals()) if c in lows]
+    return min(found, key=lambda cv: cv[1].value) if found else None
+
+
+def _history_note(ctx: Any, fb: Any, least: tuple[str, Least] | None, dt: float) -> str:
+    """What the recall history adds to the feedback, for the revisions' reasons."""
+    if not ctx.history:
+        return ""
+    h = summarize(ctx.history)
+    facts = []
+    fall = h.falling_since.get(fb.label or "")
+    if fall is not None:
+        facts.append(f"robustness of {fb.label} began to fall at step {fall} ({fall * dt:.2f} s)")
+    if least is not None:
+        facts.append(f"least {least[0]} margin {least[1].value:.4g} m at step {least[1].step}")
+    if not facts:
+        return ""
+    return f" (history of {h.records} records: {'; '.join(facts)})"
 
 
 def _length(value: Any, what: str) -> float:

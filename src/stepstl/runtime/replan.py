@@ -25,9 +25,6 @@ from stepstl.spec import TaskSpec, format_issues
 
 log = logging.getLogger(__name__)
 
-#: History records passed to the planner with a recall (the newest ones).
-HISTORY_EXCERPT = 50
-
 
 @dataclass(frozen=True)
 class Attempt:
@@ -90,7 +87,7 @@ class Replanner:
         context = RecallContext(
             previous=self.spec, completed=completed, feedback=fb,
             formulas=tuple(str(s.formula) for s in recall.plan.subtasks),
-            history=tuple(r.to_dict() for r in recall.history[-HISTORY_EXCERPT:]),
+            history=tuple(r.to_dict() for r in recall.history),  # L = RunConfig.history_length
             attempt=recall.attempt,
         )
         request = dataclasses.replace(self.request, scene=fb.scene, recall=context)

@@ -24,9 +24,6 @@ from stepstl.skills import Catalog
 from stepstl.spec import Issue, format_issues, task_spec_json_schema
 from stepstl.world.scene import COORDINATES, ROLES, Scene
 
-#: How many history records a recall prompt shows (the most recent ones).
-HISTORY_EXCERPT = 10
-
 _EXAMPLE = {
     "instruction": "Within 5 to 8 seconds, put the red cube 8 cm left of the pink mug, "
                    "avoiding the stove.",
@@ -131,27 +128,13 @@ def feedback_text(feedback: Any) -> str:
     return text() if callable(text) else str(feedback)
 
 
-def _compact_record(record: Mapping[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {k: record[k] for k in ("step", "time", "subtask", "executor",
-                                                  "robustness") if k in record}
-    events = record.get("events") or ()
-    if events:
-        out["events"] = [
-            {k: e[k] for k in ("kind", "detail") if k in e} if isinstance(e, Mapping) else str(e)
-            for e in events
-        ]
-    return out
+def history_text(history: Sequence[Mapping[str, Any]]) -> str:
+    """The recall history (the loop's last L records) summarized: per-clause robustness over
+    time, sampled; where it began to fall; the least margins; the events
+    (:func:`stepstl.planner.history.summarize`)."""
+    from stepstl.planner.history import summarize
 
-
-def history_text(history: Sequence[Mapping[str, Any]], limit: int = HISTORY_EXCERPT) -> str:
-    """The last ``limit`` history records, one compact JSON line each."""
-    if not history:
-        return "(no history records)"
-    shown = list(history)[-limit:]
-    lines = [json.dumps(_compact_record(r), separators=(",", ":"), default=str) for r in shown]
-    if len(history) > limit:
-        lines.insert(0, f"({len(history) - limit} earlier records omitted)")
-    return "\n".join(lines)
+    return summarize(history).text()
 
 
 def recall_prompt(recall: Any) -> str:
