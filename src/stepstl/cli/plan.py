@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from stepstl.cli.run import _fresh_dir, add_run_options, execute
+from stepstl.cli.run import _fresh_dir, add_run_options, execute, exit_status
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -184,5 +184,5 @@ def _run(args: argparse.Namespace) -> int:
                 encoding="utf-8")
     finally:
         env.close()
-    return 0 if episode.succeeded else 1
+    return exit_status(episode)
 

@@ -10,12 +10,17 @@ unless ``--no-video``) and ``index.html`` linking them.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import threading
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 HISTORY_JSONL = "history.jsonl"
 VIDEO_MP4 = "video.mp4"
+#: Exit status of a run stopped by Ctrl-C / SIGTERM (128 + SIGINT, the shells' convention).
+EXIT_INTERRUPTED = 130
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -89,6 +94,47 @@ class _Filmed:
         return self.env.robot_state()
 
 
+class Interrupts:
+    """Ctrl-C and SIGTERM during a run: the first asks the loop to stop at its next step (the
+    history is flushed, the report written for what ran, exit status 130); a second one exits
+    at once with 130. Calling the object says whether a stop was asked for (the loop's
+    ``stop``). Outside the main thread (where signals cannot be caught) it does nothing."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> Self:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.count += 1
+        if self.count > 1:
+            os._exit(EXIT_INTERRUPTED)  # the history file is flushed record by record
+        print(f"{signal.Signals(signum).name}: stopping at the next step and writing the "
+              "report (again to quit at once)", file=sys.stderr, flush=True)
+
+    def __call__(self) -> bool:
+        return self.count > 0
+
+
+def exit_status(episode: Any) -> int:
+    """0 succeeded, 1 failed, 130 interrupted."""
+    if episode.status.value == "interrupted":
+        return EXIT_INTERRUPTED
+    return 0 if episode.succeeded else 1
+
+
 def _fresh_dir(out: Path, force: bool) -> None:
     from stepstl.errors import OutputExistsError
 
@@ -108,7 +154,8 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
     ``args`` supplies ``force``, ``seed``, ``max_steps``, ``no_video``, ``quiet`` (and
     optionally ``max_recalls``); ``recall``
     is the recall handler (a :class:`stepstl.runtime.Replanner` for ``stepstl run``). Prints the
-    outcome per subtask and the files written; returns the episode.
+    outcome per subtask and the files written; returns the episode. Ctrl-C / SIGTERM stop the
+    run at the next step (see :class:`Interrupts`): the report then covers what ran.
     """
     from stepstl.errors import require_package
     from stepstl.runtime import MpcExecutor, RunConfig, read_history, run
@@ -130,17 +177,18 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
     config = RunConfig(history_path=history, overwrite=args.force, max_steps=args.max_steps,
                        max_recalls=getattr(args, "max_recalls", RunConfig.max_recalls))
     executor = _Progress(MpcExecutor(dt=plan.dt), bar, len(plan.subtasks), args.max_steps)
-    try:
-        episode = run(plan, _Filmed(env, video), {"mpc": executor}, config=config,
-                      seed=args.seed, reset=False, recall=recall)
-    finally:
-        if bar is not None:
-            bar.close()
-    video_path = None
-    if video is not None:
-        video_path = video.save(out / VIDEO_MP4, overwrite=args.force)
-    page = write_report(out, episode.plan, scene, read_history(history), episode,
-                        video_path=video_path, history_path=history, overwrite=args.force)
+    with Interrupts() as stop:  # kept until the report is written: a second signal quits
+        try:
+            episode = run(plan, _Filmed(env, video), {"mpc": executor}, config=config,
+                          seed=args.seed, reset=False, recall=recall, stop=stop)
+        finally:
+            if bar is not None:
+                bar.close()
+        video_path = None
+        if video is not None:
+            video_path = video.save(out / VIDEO_MP4, overwrite=args.force)
+        page = write_report(out, episode.plan, scene, read_history(history), episode,
+                            video_path=video_path, history_path=history, overwrite=args.force)
     print(f"{episode.status.value}: {episode.steps} steps; report {page}")
     for o in episode.outcomes:
         print(f"  subtask {o.index} {o.skill}: {o.status.value} (steps {o.start_step}-"
@@ -180,4 +228,4 @@ def _run_spec(args: argparse.Namespace) -> int:
         episode = execute(plan, env, scene, out, args)
     finally:
         env.close()
-    return 0 if episode.succeeded else 1
+    return exit_status(episode)
