@@ -44,7 +44,7 @@ def place_then_away():
 class KnockEnv(PointEnv):
     """The red cube is knocked 5 cm aside at step ``at`` (the arm is far from it)."""
 
-    def __init__(self, at: int = 15) -> None:
+    def __init__(self, at: int = 40) -> None:
         super().__init__()
         self.scene = placed_scene()
         self.at = at
@@ -68,13 +68,13 @@ def test_a_finished_goal_broken_later_recalls_with_the_kept_clause():
     assert fb.margin == pytest.approx(0.02 - 0.05, abs=1e-6)
     # judged once the cube lay still again, not while it was "moving"
     assert ep.outcomes[0].status is SubtaskStatus.COMPLETED
-    assert fb.step > 15
+    assert fb.step >= 40 + 24  # once a whole window (25 observations) after the knock
     violation = ep.events_of(EventKind.VIOLATION)[0]
     assert violation.data["invariant"] is True
     assert ep.history[-1].invariants["kept.0.0.goal"] == pytest.approx(fb.margin)
     # the arm was nowhere near: the displacement is not blamed on it (re-anchored instead)
     assert all(r.invariants.get("undisturbed.red_cube", 1.0) > 0 for r in ep.history)
-    assert any("undisturbed.red_cube" in r.invariants for r in ep.history[:10])
+    assert any("undisturbed.red_cube" in r.invariants for r in ep.history if r.step < 40)
     # without kept goals the same run succeeds: the active subtask alone never saw it
     ep = run(plan, KnockEnv(), {"mpc": Straight(AWAY, speed=0.05)},
              config=RunConfig(keep_goals=False))

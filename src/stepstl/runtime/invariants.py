@@ -3,8 +3,9 @@
 The loop consults every :class:`Supervisor` once a step, next to the active subtask's clause
 monitors. Two ship with the package (issue 12):
 
-* :class:`KeptGoals` -- a finished goal stays true. When a subtask completes, the state part of
-  each goal clause that is about scene objects (``at_offset``, ``on_top_of``, ``in_region``,
+* :class:`KeptGoals` -- a finished goal stays true (labels ``"kept.<subtask>.<clause>.goal"``,
+  after the n-th replan ``"kept.p<n>.<subtask>.<clause>.goal"``). When a subtask completes, the
+  state part of each goal clause that is about scene objects (``at_offset``, ``on_top_of``, ``in_region``,
   ``released``, ``holding``, ...; the end effector's own goals are not kept: every later subtask
   moves it) becomes an invariant ``G(body)`` of the rest of the task. A later subtask that
   deliberately moves one of its objects (its ``object`` parameter, or ``motion.moves``) lifts it.
@@ -75,12 +76,13 @@ class Check:
     Attributes:
         label: its name in history records (``"kept.<subtask>.goal"``, ``"undisturbed.<obj>"``).
         margin: robustness of the invariant at this step (m; negative = broken).
-        clause: the clause it stands for (what the recall feedback names).
+        clause: the clause it stands for (what the recall feedback names), or None for a
+            monitor without one (a cost budget, say).
     """
 
     label: str
     margin: float
-    clause: Clause
+    clause: Clause | None
 
 
 @runtime_checkable
@@ -117,8 +119,14 @@ class ObjectMotion:
         self.window = max(2, int(window))
         self.dt = float(dt)
         self._p: dict[str, deque[np.ndarray]] = {}
+        self._held: str | None = None
 
-    def update(self, scene: Scene) -> None:
+    def update(self, scene: Scene, held: str | None = None) -> None:
+        """Take one observation; ``held`` is the object in the gripper. An object just let go
+        starts a fresh window: it is at rest only once a whole window after the release is."""
+        if self._held is not None and self._held != held:
+            self._p.pop(self._held, None)
+        self._held = held
         for e in scene.entities:
             buf = self._p.setdefault(e.name, deque(maxlen=self.window))
             buf.append(np.asarray(e.pose.position, float))
@@ -140,7 +148,9 @@ class ObjectMotion:
         return float(np.linalg.norm(slope))
 
     def at_rest(self, name: str, speed: float) -> bool:
-        return self.speed(name) < speed
+        """A whole window observed (since the start, or since it was let go) and its speed
+        below ``speed``: a carried object's last descent is not averaged with its lift."""
+        return len(self._p.get(name, ())) == self.window and self.speed(name) < speed
 
     def names(self) -> tuple[str, ...]:
         return tuple(self._p)
@@ -192,13 +202,14 @@ class KeptGoals:
     def __init__(self, speed: float) -> None:
         self.speed = float(speed)
         self.kept: dict[str, _Kept] = {}
-        self._last: dict[str, float] = {}
+        self.plans = 0  # replans so far: labels of later plans' goals say which plan they are
 
     def start(self, plan: Plan, subtask: PlanSubtask, obs: Observation, *,
               replanned: bool = False) -> None:
         if replanned:
             # the new plan answers what broke: keep what still holds, let go of the rest
             self.kept = {k: g for k, g in self.kept.items() if self._margin(g, obs) >= 0}
+            self.plans += 1
         moving = manipulated(subtask)
         self.kept = {k: g for k, g in self.kept.items() if not g.objects & moving}
 
@@ -215,7 +226,8 @@ class KeptGoals:
                    for inst in channels.values()):
                 continue  # the end effector's own goals: every later subtask moves it
             objects = frozenset(e for inst in channels.values() for e in inst.entities())
-            label = f"kept.{subtask.index}.{i}.goal"
+            plan = f"p{self.plans}." if self.plans else ""
+            label = f"kept.{plan}{subtask.index}.{i}.goal"
             words = f"{clause.words or subtask.description} (kept after it completed)"
             kept = Clause(kind="goal", formula=Always(body), anchor=clause.anchor,
                           source=clause.source, words=words, scope="task",

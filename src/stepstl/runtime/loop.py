@@ -451,7 +451,7 @@ class EpisodeRunner:
         scene = self.env.observe()
         state = self.env.robot_state()
         if self._tracked != self.t:  # a handover observes the same step twice
-            self.motion.update(scene)
+            self.motion.update(scene, state.held)
             self._tracked = self.t
         a = self.active
         z = {ch: float(v) for ch, v in a.subtask.signals(state, scene).items()}
@@ -523,9 +523,10 @@ class EpisodeRunner:
         return _Ending(SubtaskStatus.TIMED_OUT, fb)
 
     def moving(self) -> dict[str, float]:
-        """``{entity: speed}`` of every entity not yet at rest."""
-        speeds = {n: self.motion.speed(n) for n in self.motion.names()}
-        return {n: v for n, v in speeds.items() if v >= self.config.settle_speed}
+        """``{entity: speed}`` of every entity not yet at rest (or not yet watched for a whole
+        window since it was let go)."""
+        return {n: self.motion.speed(n) for n in self.motion.names()
+                if not self.motion.at_rest(n, self.config.settle_speed)}
 
     def settled(self, waited: int) -> None:
         self.note(EventKind.SETTLED, f"every object at rest after {waited} steps; the finished "
