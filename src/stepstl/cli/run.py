@@ -194,6 +194,9 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
         print(f"  subtask {o.index} {o.skill}: {o.status.value} (steps {o.start_step}-"
               f"{o.end_step}, robustness {o.robustness:.4g})")
     for e in episode.events:
+        if e.kind.value == "settled":
+            print(f"  settled: every object at rest {episode.settle_steps * plan.dt:.2f} s "
+                  "after the last subtask; the finished goals hold there")
         if e.kind.value == "replan":
             print(f"  replanned at step {e.step}: {e.detail}")
             for r in e.data.get("revisions", []):
