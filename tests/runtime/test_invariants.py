@@ -329,3 +329,19 @@ def test_settle_timeout_zero_judges_the_goals_at_the_completing_step():
              config=RunConfig(settle_timeout=0, keep_goals=False))
     assert ep.succeeded and ep.settle_steps == 0
     assert ep.steps == ep.events_of(EventKind.COMPLETION)[-1].step
+
+
+def test_a_released_object_is_at_rest_only_a_whole_window_after_the_release():
+    # regression (stack3): a carried cube's lift and last descent averaged to a slope near
+    # zero, so the cube counted as at rest mid-drop and was anchored 1 cm above where it landed
+    scene = tabletop_scene()
+    motion = ObjectMotion(10, 0.02)
+    z = [0.02 + 0.004 * k for k in range(5)] + [0.036 - 0.004 * k for k in range(5)]
+    for zk in z:  # carried: up 1.6 cm and back down
+        motion.update(scene.with_poses({"red_cube": Pose((-0.15, 0.24, zk), 0.0)}), "red_cube")
+    assert motion.speed("red_cube") < 0.02  # what fooled the slope
+    rest = scene.with_poses({"red_cube": Pose((-0.15, 0.24, 0.02), 0.0)})
+    for k in range(10):
+        motion.update(rest, None)  # let go: a fresh window
+        assert motion.at_rest("red_cube", 0.02) is (k == 9)
+    assert motion.position("red_cube")[2] == pytest.approx(0.02)
