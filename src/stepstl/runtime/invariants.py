@@ -26,6 +26,7 @@ keeps an object from ever being at rest.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
@@ -120,6 +121,7 @@ class ObjectMotion:
         self.dt = float(dt)
         self._p: dict[str, deque[np.ndarray]] = {}
         self._held: str | None = None
+        self._speed: dict[str, float] = {}  # this observation's speeds, computed once
 
     def update(self, scene: Scene, held: str | None = None) -> None:
         """Take one observation; ``held`` is the object in the gripper. An object just let go
@@ -127,17 +129,21 @@ class ObjectMotion:
         if self._held is not None and self._held != held:
             self._p.pop(self._held, None)
         self._held = held
+        self._speed = {}
         for e in scene.entities:
             buf = self._p.setdefault(e.name, deque(maxlen=self.window))
             buf.append(np.asarray(e.pose.position, float))
 
     def position(self, name: str) -> np.ndarray:
         """Mean position over the newer half of the window, ``(3,)``."""
-        buf = list(self._p[name])
-        return np.mean(buf[len(buf) // 2:], axis=0)
+        buf = self._p[name]
+        half = len(buf) // 2
+        return sum(itertools.islice(buf, half, None)) / (len(buf) - half)
 
     def speed(self, name: str) -> float:
         """Estimated speed, m/s (infinite until two observations exist)."""
+        if name in self._speed:
+            return self._speed[name]
         buf = self._p.get(name, ())
         if len(buf) < 2:
             return math.inf
@@ -145,7 +151,8 @@ class ObjectMotion:
         t = np.arange(len(p), dtype=float) * self.dt
         t -= t.mean()
         slope = (t @ (p - p.mean(axis=0))) / float(t @ t)
-        return float(np.linalg.norm(slope))
+        self._speed[name] = v = float(np.linalg.norm(slope))
+        return v
 
     def at_rest(self, name: str, speed: float) -> bool:
         """A whole window observed (since the start, or since it was let go) and its speed
@@ -273,6 +280,7 @@ class Undisturbed:
         self.anchors: dict[str, _Anchor] = {}
         self.active: frozenset[str] = frozenset()
         self.moved_by_others: list[tuple[int, str]] = []
+        self._clauses: dict[str, Clause] = {}
 
     def start(self, plan: Plan, subtask: PlanSubtask, obs: Observation, *,
               replanned: bool = False) -> None:
@@ -315,6 +323,11 @@ class Undisturbed:
         return out
 
     def _clause(self, name: str) -> Clause:
+        if name not in self._clauses:
+            self._clauses[name] = self._make_clause(name)
+        return self._clauses[name]
+
+    def _make_clause(self, name: str) -> Clause:
         words = f"do not disturb the {name.replace('_', ' ')}"
         phi = Always(Predicate(((f"undisturbed.{name}", 1.0),), ">=", 0.0))
         return Clause(kind="undisturbed", formula=phi, anchor="task", source="$",
