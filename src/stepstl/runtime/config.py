@@ -47,6 +47,8 @@ class RunConfig:
         settle_window: seconds of observations over which positions are smoothed and speeds
             estimated (a least-squares slope: pose noise of 3 mm per axis reads as about
             4 mm/s at the default 0.5 s; see :class:`~stepstl.runtime.invariants.ObjectMotion`).
+            An object just let go is at rest only once a whole window after the release has been
+            observed, so the task ends at least this long after the last release.
         settle_timeout: seconds the settle phase may last; objects still moving then end it
             with a timeout recall (0: judge the goals at the completing step).
         disturb_threshold: displacement of an object that is not being manipulated, m, beyond
