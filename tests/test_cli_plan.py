@@ -48,3 +48,29 @@ def test_plan_reports_consistency_issues_with_exit_1(capsys) -> None:
     data = json.loads(capsys.readouterr().out)
     assert code == 1 and data["ok"] is False
     assert {i["code"] for i in data["issues"]} == {"window_too_early"}
+
+
+def test_run_refuses_an_inconsistent_plan_without_force(capsys, tmp_path) -> None:
+    import pytest
+
+    pytest.importorskip("stepstl.sim._mujoco")
+    out = tmp_path / "report"
+    code = main(["run", "within 0.2 seconds, put the red cube in the blue bowl", "--out",
+                 str(out), "--no-video", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "window_too_early" in err and "nothing was executed" in err and "--force" in err
+    assert not out.exists()
+
+
+def test_run_with_force_executes_an_inconsistent_plan_and_says_so(capsys, tmp_path) -> None:
+    import pytest
+
+    pytest.importorskip("stepstl.sim._mujoco")
+    pytest.importorskip("torch")
+    out = tmp_path / "report"
+    main(["run", "within 0.2 seconds, put the red cube in the blue bowl", "--out", str(out),
+          "--no-video", "--quiet", "--force", "--max-steps", "2", "--max-recalls", "0"])
+    err = capsys.readouterr().err
+    assert "--force: executing the plan despite the consistency issues" in err
+    assert (out / "history.jsonl").exists()

@@ -62,7 +62,7 @@ def test_generated_words_when_spec_has_no_text() -> None:
     data["subtasks"][1]["constraints"][0].pop("text")
     place = compile_plan(data, CATALOG, SCENE).subtasks[1]
     assert place.clauses[0].words.endswith("(between 5 and 8 s from task start)")
-    assert place.clauses[3].words == "avoid stove by 0.05 m"
+    assert place.clauses[3].words == "avoid stove by 0 m"
 
 
 def test_channels_map_to_predicate_instances() -> None:
@@ -77,7 +77,7 @@ def test_channels_map_to_predicate_instances() -> None:
             clearance=0.01),
         "clear_of.red_cube.pink_mug": instance(
             "clear_of", subject="red_cube", entity="pink_mug", margin=0.005),
-        "avoid.stove": instance("avoid", obstacle="stove", margin=0.05),
+        "avoid.stove": instance("avoid", obstacle="stove", margin=0.0),
     }
 
 
@@ -185,7 +185,7 @@ def test_to_dict_round_trips_formulas() -> None:
     assert sub["window"] == {"lo": 150, "hi": 400, "anchor": "task", "lo_s": 3.0, "hi_s": 8.0,
                              "hold": 100}
     assert sub["channels"]["avoid.stove"] == {
-        "predicate": "avoid", "params": {"obstacle": "stove", "margin": 0.05}}
+        "predicate": "avoid", "params": {"obstacle": "stove", "margin": 0.0}}
 
 
 # --- signals and robustness end to end -------------------------------------------------------
@@ -217,7 +217,9 @@ def _place_trace(ee: np.ndarray, release_at: int, total: int, sub) -> dict[str, 
 
 
 def test_monitor_signals_satisfy_and_violate_the_place_formula() -> None:
-    place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
+    data = load("01_red_cube_left_of_mug.json")
+    data["constraints"][0]["margin"] = 0.05  # "keeping 5 cm from the stove"
+    place = compile_plan(data, CATALOG, SCENE).subtasks[1]
     rest = SCENE.get("red_cube").position
     start = (rest[0], rest[1], rest[2] + 0.03)  # where the pick leaves it: lifted
     mug = SCENE.get("pink_mug").position
@@ -271,7 +273,10 @@ def test_clause_readings_paraphrase_the_formula() -> None:
         "throughout 0..8 s from task start: the carried object passes beside or above the "
         "other objects",
         "throughout 0..8 s from task start: red_cube clear of pink_mug",
-        "throughout 0..8 s from task start: avoid stove by 0.05 m",
+        ("throughout 0..8 s from task start: the tool point at least 0.112 m from stove's "
+         "centre = its radius 0.050 + the gripper's footprint 0.062 + the distance asked "
+         "0 m (the footprints are what the geometry adds; the MPC plans with its own small "
+         "safety margin on top, which is not checked)"),
     ]
 
 
@@ -287,9 +292,10 @@ def test_place_beside_a_reference_guards_it_but_not_a_place_onto_it() -> None:
         {"skill": "place", "params": {"object": "red_cube", "reference": "plate"},
          "description": "place on the plate"}]}
     assert "clear_of" not in str(compile_plan(onto, CATALOG, SCENE).subtasks[1].formula)
-    near = {"instruction": "put the red cube 5 cm left of the mug", "subtasks": [
+    near = {"instruction": "put the red cube 6.5 cm left of the mug", "subtasks": [
         {"skill": "pick", "params": {"object": "red_cube"}, "description": "pick"},
         {"skill": "place", "params": {"object": "red_cube", "reference": "pink_mug",
-                                      "offset": [-0.05, 0, 0]}, "description": "beside"}]}
-    # 5 cm leaves no room between the footprints (circumscribed): no guard to contradict the goal
+                                      "offset": [-0.065, 0, 0]}, "description": "beside"}]}
+    # 6.5 cm leaves no room between the footprints (circumscribed): no guard to contradict the
+    # goal (yet the half-widths, 2 + 4 cm, do not overlap: a valid spec)
     assert "clear_of" not in str(compile_plan(near, CATALOG, SCENE).subtasks[1].formula)

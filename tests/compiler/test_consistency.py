@@ -73,17 +73,33 @@ def test_speed_limit_makes_a_subtask_window_too_short() -> None:
 def test_goal_inside_keepout() -> None:
     data = load("01_red_cube_left_of_mug.json")
     data["subtasks"][1]["params"] = {"object": "red_cube", "reference": "stove",
-                                     "offset": [0.05, 0, 0]}
+                                     "offset": [0.1, 0, 0]}
     stove = SCENE.get("stove")
-    # The placed cube's footprint, the stove's and the default 5 cm avoid margin.
-    need = stove.geometry.radius + SCENE.get("red_cube").geometry.radius + 0.05
-    assert 0.05 < need
+    # The stove's footprint and the gripper's (larger than the carried cube's); "avoiding the
+    # stove" asks for no distance beyond that.
+    need = stove.geometry.radius + SCENE.platform.ee_radius
+    assert 0.1 < need
     issues = issues_of(data)
     assert [i.code for i in issues] == ["goal_in_keepout"]
     assert issues[0].message == (
-        f"subtask 1 (place) targets ({stove.position[0] + 0.05:.3f}, {stove.position[1]:.3f}), "
-        "0.050 m from stove, inside the region it must avoid (avoid.stove)")
-    assert issues[0].expected == f"a target at least {need:.3f} m from stove in the table plane"
+        f"subtask 1 (place) targets ({stove.position[0] + 0.1:.3f}, {stove.position[1]:.3f}), "
+        "0.100 m from stove's centre, inside the region it must avoid (avoid.stove): the keep-out "
+        f"radius is {need:.3f} m = stove's radius 0.050 + the gripper's footprint 0.062 + the "
+        "distance asked 0 m")
+    assert issues[0].expected == f"a target at least {need:.3f} m from stove's centre in the table plane"
+
+
+def test_keep_12_cm_from_the_stove_is_the_gap_between_footprints() -> None:
+    """The user's distance is the distance: 'keep 12 cm from the stove' adds 12 cm to the
+    footprints, nothing more; a target that leaves 12 cm is not inside the zone."""
+    data = load("01_red_cube_left_of_mug.json")
+    data["constraints"][0]["margin"] = "12 cm"
+    gap = 0.12 + SCENE.get("stove").geometry.radius + SCENE.platform.ee_radius
+    for extra, codes in ((0.001, []), (-0.001, ["goal_in_keepout"])):
+        d = gap + extra
+        data["subtasks"][1]["params"] = {"object": "red_cube", "reference": "stove",
+                                         "offset": [0.6 * d, -0.8 * d, 0]}
+        assert [i.code for i in issues_of(data) if i.path.startswith("$.subtasks[1]")] == codes
 
 
 def test_contradiction_on_one_signal() -> None:

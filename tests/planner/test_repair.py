@@ -123,7 +123,7 @@ def test_avoid_violation_backs_out_and_widens_the_margin() -> None:
     assert [s.skill for s in out.subtasks] == ["move_to", "place"]
     back = out.subtasks[0].params["point"]
     margin = out.subtasks[1].constraints[-1].margin
-    assert margin == pytest.approx(0.05 + 0.03 + SAFETY)
+    assert margin == pytest.approx(0.0 + 0.03 + SAFETY)  # the default avoid asks no distance
     r = stove.geometry.radius + SCENE.platform.ee_radius + margin
     assert math.hypot(back[0] - stove.position[0], back[1] - stove.position[1]) > r
     assert back[1] == pytest.approx(stove.position[1], abs=1e-4)  # straight out, same side
@@ -188,3 +188,39 @@ def test_completion_recall_continues_unchanged_and_the_rules_planner_delegates()
     violated = feedback(LOCAL_SAFE, 1, "safe_height", ee=(0.3, 0.15, 0.25), held="blue_cube")
     req = request(LOCAL_SAFE, violated, completed=1)
     assert make_planner("rules").plan(req) == repair(req)
+
+
+# --- recovery moves stay inside the workspace and the arm's reach ---------------------------------
+
+
+def test_a_rise_over_the_far_plate_is_clipped_and_pulled_in_and_says_so() -> None:
+    plate = SCENE.get("plate")
+    ee = (plate.position[0], plate.position[1], 0.05)  # over the plate, 0.51 m from the base
+    fb = feedback(LOCAL_SAFE, 1, "safe_height", margin=-0.2, ee=ee, held="blue_cube")
+    out = repair(request(LOCAL_SAFE, fb, completed=1))
+    rise = out.subtasks[0]
+    point = tuple(rise.params["point"])
+    p = SCENE.platform
+    assert p.contains(point) and p.reaches(point)
+    # the wanted rise (0.33 m) is above the box: clipped to its top, where the reach is 0.435 m
+    assert point[2] == pytest.approx(p.workspace_hi[2])
+    assert math.hypot(point[0], point[1]) == pytest.approx(p.reach_at(0.3) - 0.005, abs=1e-3)
+    assert "clipped into the workspace" in rise.description
+    assert "pulled in to the arm's reach (0.435 m at 0.300 m)" in rise.description
+    assert rise.description in out.revisions[0].reason
+    assert validate(out, CATALOG, SCENE) == []
+
+
+def test_backing_out_at_the_workspace_edge_goes_around_and_says_so() -> None:
+    stove = SCENE.get("stove")
+    ee = (stove.position[0] - 0.07, stove.position[1], 0.05)  # straight out is left of x = -0.3
+    fb = feedback(SEED, 1, "avoid", margin=-0.03, ee=ee, held="red_cube", step=120,
+                  signals={"avoid.stove": -0.03})
+    out = repair(request(SEED, fb, completed=1))
+    back = tuple(out.subtasks[0].params["point"])
+    assert SCENE.platform.contains(back) and SCENE.platform.reaches(back)
+    margin = out.subtasks[1].constraints[-1].margin
+    r = stove.geometry.radius + SCENE.platform.ee_radius + margin
+    assert math.hypot(back[0] - stove.position[0], back[1] - stove.position[1]) > r
+    assert "straight out would leave the workspace" in out.subtasks[0].description
+    assert "straight out would leave the workspace" in out.revisions[0].reason

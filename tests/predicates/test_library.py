@@ -37,6 +37,11 @@ INSTANCES = {
     "gripper_open": instance("gripper_open", min_width=0.07),
     "speed_below": instance("speed_below", limit=0.2),
     "hold_still": instance("hold_still", tolerance=0.01),
+    "below_height": instance("below_height", height=0.15),
+    "raised": instance("raised", object="red_cube", height=0.08, surface=0.0),
+    "distance_band": instance("distance_band", subject="red_cube", entity="pink_mug", lo=0.1,
+                              hi=0.2),
+    "in_box": instance("in_box", subject="red_cube", x_lo=-0.1, x_hi=0.1, y_lo=None, y_hi=0.4),
 }
 
 
@@ -130,7 +135,7 @@ def test_avoid_counts_the_held_object() -> None:
     palm = SCENE.platform.ee_radius
     cube = SCENE.get("red_cube").geometry.radius
     p = (stove.position[0] + stove.geometry.radius + palm + 0.05 + 0.01, stove.position[1], 0.2)
-    avoid = instance("avoid", obstacle="stove")
+    avoid = instance("avoid", obstacle="stove", margin=0.05)
     empty = float(avoid.evaluate(_one(p), SCENE))
     assert empty == pytest.approx(0.01, abs=1e-5)
     # The tabletop's palm footprint is wider than a cube's, so the palm sets the margin ...
@@ -228,5 +233,56 @@ def test_bad_state_shapes() -> None:
 
 def test_describe_mentions_units() -> None:
     text = get_predicate("avoid").describe()
-    assert text.startswith("avoid(obstacle: entity, margin: length = 0.05)")
+    assert text.startswith("avoid(obstacle: entity, margin: length = 0.0)")
     assert "m" in text
+
+
+# --- the constraint predicates of max_height, min_lift, distance_band and region ---------------
+
+
+def test_below_height_counts_the_gripper_and_the_carried_objects_top() -> None:
+    low = instance("below_height", height=0.15)
+    assert float(low.evaluate(_one((0.0, 0.3, 0.10)), SCENE)) == pytest.approx(0.05)
+    half = 0.5 * SCENE.get("red_cube").geometry.height
+    # holding the cube, its top (above the tool point) is what comes closest to the ceiling
+    held = float(low.evaluate(_one((0.0, 0.3, 0.10), held="red_cube"), SCENE))
+    assert held == pytest.approx(0.05 - half)
+    assert float(low.evaluate(_one((0.0, 0.3, 0.16)), SCENE)) < 0
+
+
+def test_raised_measures_the_bottom_above_the_surface_and_pulls_before_the_grasp() -> None:
+    up = instance("raised", object="red_cube", height=0.08, surface=0.0)
+    half = 0.5 * SCENE.get("red_cube").geometry.height
+    at = float(up.evaluate(_one((0.0, 0.3, 0.08 + half + 0.01), held="red_cube"), SCENE))
+    assert at == pytest.approx(0.01)
+    assert float(up.evaluate(_one((0.0, 0.3, 0.08 + half - 0.01), held="red_cube"), SCENE)) < 0
+    # not held: negative, and more so the farther the gripper is from the grasp point
+    near = float(up.evaluate(_one(grasp_point("red_cube", SCENE)), SCENE))
+    far = float(up.evaluate(_one((0.2, 0.5, 0.3)), SCENE))
+    assert near == pytest.approx(-0.08, abs=1e-5) and far < near
+
+
+def test_distance_band_is_centre_to_centre_with_open_sides() -> None:
+    mug = SCENE.get("pink_mug").position
+    band = instance("distance_band", subject="end_effector", entity="pink_mug", lo=0.1, hi=0.2)
+
+    def at(d: float) -> float:
+        return float(band.evaluate(_one((mug[0] + d, mug[1], 0.2)), SCENE))
+
+    assert at(0.15) == pytest.approx(0.05, abs=1e-5)
+    assert at(0.12) == pytest.approx(0.02, abs=1e-5)
+    assert at(0.05) == pytest.approx(-0.05, abs=1e-5) and at(0.25) == pytest.approx(-0.05, abs=1e-5)
+    open_hi = instance("distance_band", subject="end_effector", entity="pink_mug", lo=0.1)
+    assert float(open_hi.evaluate(_one((mug[0] + 0.3, mug[1], 0.2)), SCENE)) == pytest.approx(0.2)
+    with pytest.raises(PredicateError, match="needs lo or hi"):
+        instance("distance_band", entity="pink_mug").evaluate(_one(mug), SCENE)
+
+
+def test_in_box_is_the_least_room_to_the_bounds_given() -> None:
+    box = instance("in_box", x_lo=-0.1, x_hi=0.1, y_hi=0.4)
+    assert float(box.evaluate(_one((0.05, -5.0, 0.2)), SCENE)) == pytest.approx(0.05)
+    assert float(box.evaluate(_one((0.0, 0.38, 0.2)), SCENE)) == pytest.approx(0.02)
+    assert float(box.evaluate(_one((0.15, 0.3, 0.2)), SCENE)) == pytest.approx(-0.05)
+    assert instance("in_box", x_lo=-1.0).kwargs["x_lo"] == -1.0  # coordinates may be negative
+    with pytest.raises(PredicateError, match="at least one bound"):
+        instance("in_box").evaluate(_one((0.0, 0.3, 0.2)), SCENE)

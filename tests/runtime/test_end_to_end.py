@@ -66,11 +66,13 @@ def test_seed_instruction_in_window_left_of_the_mug_avoiding_the_stove(tmp_path,
     assert abs(cube[2] - 0.02) < 0.005
     released = next(r.time for r in history if r.subtask == 1 and r.robot["held"] is None)
     assert released <= 8.0 and history[-1].time >= 5.0
+    # ("avoiding the stove" asks for no distance beyond the footprints: docs/semantics.md)
     stove = first(history, "stove")
-    keep_out = SCENE.get("stove").geometry.radius + 0.05
+    keep_out = SCENE.get("stove").geometry.radius
+    cube_r = SCENE.get("red_cube").geometry.radius
     for r in history:
         assert xy_dist(r.robot["ee_position"], stove) > keep_out + SCENE.platform.ee_radius
-        assert xy_dist(r.observation["red_cube"], stove) > keep_out
+        assert xy_dist(r.observation["red_cube"], stove) > keep_out + cube_r
     # the mug was not pushed
     assert xy_dist(mug, first(history, "pink_mug")) < 0.003
 

@@ -58,3 +58,22 @@ def test_yaw_matrix_is_a_rotation():
     np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
     assert tcp_yaw(r) == pytest.approx(0.7)
     assert ControllerConfig().max_speed > 0
+
+
+def test_the_platform_reach_table_matches_the_arm(controller):
+    """ARM_REACH (the platform's tool-down reach, used by validation and repair) is what the IK
+    reaches: a point 5 mm inside the radius is reachable, one 2 cm outside is not."""
+    from stepstl.sim.control import HOME_GUESS
+    from stepstl.sim.env import ARM_REACH
+
+    def reachable(x: float, y: float, z: float, pan: float) -> bool:
+        guesses = (HOME_GUESS + np.array([pan, 0, 0, 0, 0, 0]), HOME_GUESS)
+        return any(controller.solve(np.array([x, y, z]), 0.0, q, iterations=300, tol=1e-7)[1]
+                   < 1e-3 for q in guesses)
+
+    for z, radius in ARM_REACH[::2]:
+        for deg in (-50.0, 0.0, 50.0):  # the robot's front, where the workspace is
+            a = math.radians(deg)
+            inside, outside = radius - 0.005, radius + 0.02
+            assert reachable(-inside * math.sin(a), inside * math.cos(a), z, a), (z, deg)
+            assert not reachable(-outside * math.sin(a), outside * math.cos(a), z, a), (z, deg)

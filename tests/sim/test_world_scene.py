@@ -78,3 +78,4 @@ def test_same_platform(world: Scene, observed: Scene) -> None:
     assert w.max_speed == pytest.approx(s.max_speed, abs=1e-9)
     assert w.ee_radius == pytest.approx(s.ee_radius, abs=SIZE_TOL)
     assert w.gripper_max_width == pytest.approx(s.gripper_max_width, abs=SIZE_TOL)
+    assert w.base == s.base and w.reach == s.reach

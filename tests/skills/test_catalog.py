@@ -113,6 +113,19 @@ def _constraint(draw, kind: str):
         c["clearance"] = draw(_length)
     elif kind == "speed_limit":
         c["max_speed"] = draw(st.floats(0.05, 0.5))
+    elif kind == "max_height":
+        c["height"] = draw(st.floats(0.1, 0.4))
+    elif kind == "min_lift":
+        c["height"] = draw(st.floats(0.01, 0.15))
+    elif kind == "distance_band":
+        c["applies_to"] = draw(st.sampled_from([["pink_mug"], ["plate"], ["stove"]]))
+        lo = draw(st.one_of(st.none(), st.floats(0.0, 0.2)))
+        c.update(min=lo, max=draw(st.one_of(st.none(), st.floats(lo or 0.0, 0.4))))
+    elif kind == "region":
+        x = draw(st.floats(-0.3, 0.2))
+        y = draw(st.floats(0.15, 0.45))
+        c.update(x=[draw(st.sampled_from([None, x])), x + draw(st.floats(0.05, 0.3))],
+                 y=[y, draw(st.sampled_from([None, y + 0.1]))])
     else:
         c["point"] = draw(_point)
     if kind in ("time_window", "deadline", "not_before"):

@@ -95,7 +95,7 @@ def test_wrong_json_type() -> None:
 def test_unknown_constraint_kind() -> None:
     issue = one(spec(constraints=[{"kind": "keep_out", "applies_to": ["stove"]}]))
     assert (issue.path, issue.message) == ("$.constraints[0]", "unknown constraint kind")
-    assert "'avoid', 'deadline', 'goal_position'" in issue.expected
+    assert "'avoid', 'deadline', 'distance_band', 'goal_position'" in issue.expected
 
 
 def test_unknown_skill() -> None:

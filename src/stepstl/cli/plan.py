@@ -12,6 +12,8 @@ there are issues, 2 when the instruction cannot be formalized). ``run`` plans ag
 scene of a simulator scenario, prints the subtasks and their formulas, executes them with the
 STL monitor and System 2 replanning on recalls, and writes the run report (history, plots,
 video, HTML) into ``--out`` (default ``runs/<instruction words>``, never an existing folder).
+``run`` refuses (exit 1, the issues on stderr, nothing executed) a plan that ``plan`` reports
+invalid or inconsistent; ``--force`` runs an inconsistent (but valid) plan anyway, and says so.
 
 ``--planner rules`` (default) is the offline formalizer; ``--planner llm`` talks to an
 OpenAI-compatible endpoint (``--model``/``STEPSTL_LLM_MODEL``, ``--base-url``/
@@ -153,7 +155,7 @@ def _run(args: argparse.Namespace) -> int:
     from stepstl.planner import PlanRequest
     from stepstl.runtime import Replanner
     from stepstl.sim import make_env
-    from stepstl.spec import format_issues
+    from stepstl.spec import format_issues, validate
 
     if args.max_steps < 1:
         raise SpecError(f"--max-steps must be >= 1, got {args.max_steps}")
@@ -167,13 +169,28 @@ def _run(args: argparse.Namespace) -> int:
         scene = env.observe()
         request = PlanRequest(args.instruction, scene)
         spec = planner.plan(request)
-        plan = compile_plan(spec, request.catalog, scene)
-        issues = check_consistency(plan, scene)
         print(f"instruction: {args.instruction}")
         print(f"planner: {planner.name}")
+        invalid = validate(spec, request.catalog, scene)
+        if invalid:
+            # what `stepstl plan` reports with exit 1; a spec that does not validate has no plan
+            # to run, --force or not
+            print(f"validation: {format_issues(invalid)}", file=sys.stderr)
+            print("stepstl run: the task spec does not validate (issues above); nothing was "
+                  "executed. Rephrase the instruction.", file=sys.stderr)
+            return 1
+        plan = compile_plan(spec, request.catalog, scene)
+        issues = check_consistency(plan, scene)
         _print_formulas(plan)
         if issues:
             print(f"consistency: {format_issues(issues)}", file=sys.stderr)
+            if not args.force:
+                print("stepstl run: the plan is inconsistent (issues above), as `stepstl plan` "
+                      "reports it; nothing was executed. Fix the instruction, or pass --force "
+                      "to run it anyway.", file=sys.stderr)
+                return 1
+            print("stepstl run: --force: executing the plan despite the consistency issues "
+                  "above; its outcome is not what the instruction asked for.", file=sys.stderr)
         _fresh_dir(out, args.force)
         (out / "spec.json").write_text(spec.to_json() + "\n", encoding="utf-8")
         replanner = Replanner(planner, request, spec)

@@ -35,7 +35,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def add_run_options(p: argparse.ArgumentParser) -> None:
     """The options every simulated run takes (``run-spec`` and ``run``)."""
-    p.add_argument("--force", action="store_true", help="write into a non-empty --out")
+    p.add_argument("--force", action="store_true",
+                   help="write into a non-empty --out; and execute a plan with consistency "
+                        "issues (stepstl run refuses one without it)")
     p.add_argument("--seed", type=int, default=0, help="environment reset seed (0)")
     p.add_argument("--max-steps", type=int, default=600,
                    help="step budget of each subtask before a timeout (600)")

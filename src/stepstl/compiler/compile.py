@@ -27,6 +27,8 @@ from stepstl.compiler.plan import SUBTASK, Clause, Motion, Plan, PlanSubtask, Wi
 from stepstl.errors import SpecError
 from stepstl.predicates import END_EFFECTOR, PredicateInstance, instance
 from stepstl.skills.catalog import Atom, Catalog, SkillGoal
+from stepstl.skills.placement import Placement, resolve_target
+from stepstl.spec.geometry import surface_below
 from stepstl.spec.issues import format_issues
 from stepstl.spec.schema import TaskSpec
 from stepstl.spec.validate import ResolvedConstraint, ResolvedSubtask, resolve
@@ -99,7 +101,16 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
     for c in rs.constraints:
         by_kind.setdefault(c.kind, []).append(c)
 
+    placement = resolve_target(skill, params, rs.constraints, scene)
+    if placement is not None and placement.chosen:
+        # the band or region chose the spot: the skill's guards follow that spot (beside the
+        # reference, or over its rim), and its spatial goal is the area itself
+        goal = skill.goal({**params, "offset": placement.offset}, scene)
     spatial = list(goal.spatial)
+    if placement is not None and placement.chosen:
+        spatial = [Atom(instance("in_region", subject=goal.subject, region=placement.inside),
+                        f"{goal.subject} in {placement.inside}")] if placement.inside else []
+    spatial += _area_atoms(rs, goal.subject)
     override = by_kind.get("goal_position", [None])[0]
     if override is not None:
         point = override.values["point"]
@@ -108,8 +119,12 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
                      subject=goal.subject),
             override.text or f"{goal.subject.replace('_', ' ')} at "
             f"({', '.join(f'{x:g}' for x in point)}) m",
-        )]
-    atoms = spatial + list(goal.conditions)
+        )] + _area_atoms(rs, goal.subject)
+    conditions = list(goal.conditions)
+    lift = by_kind.get("min_lift", [None])[0]
+    if lift is not None and skill.name == "pick":
+        conditions.append(_lift_atom(lift, params["object"], scene))
+    atoms = spatial + conditions
     channels = _Channels()
     goal_phi = _conj([signal(channels.name(a.instance)) >= 0 for a in atoms])
 
@@ -141,6 +156,10 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
     else:
         held = f", then for {h * dt:g} s" if h else ""
         reading = f"at some time in {window.lo_s:g}..{window.hi_s:g} {clock}{held}: {what}"
+    if placement is not None and placement.chosen and placement.point is not None:
+        reading += (f" (no offset given: the arm steers {goal.subject} to "
+                    f"({placement.point[0]:.3f}, {placement.point[1]:.3f}), the admissible spot "
+                    f"nearest {placement.reference}'s centre)")
     clauses.append(Clause("goal", goal_formula, anchor, timing_source if timing else rs.path,
                           goal_words, "skill", reading))
     for c in by_kind.get("not_before", []):
@@ -149,6 +168,11 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
                                   c.text or f"not before {c.values['after']:g} s", c.scope,
                                   f"never before {window.lo_s:g} {clock}: {what}"))
     span = max(end, 0)
+    if lift is not None and skill.name != "pick" and not window.empty:
+        atom = _lift_atom(lift, params["object"], scene)
+        clauses.append(Clause("min_lift", Eventually(signal(channels.name(atom.instance)) >= 0, 0, hi),
+                              anchor, lift.path, lift.text or atom.words, lift.scope,
+                              f"at some time in 0..{window.hi_s:g} {clock}: {atom.words}"))
     for a in goal.guards:
         clauses.append(Clause("guard", Always(signal(channels.name(a.instance)) >= 0, 0, span),
                               anchor, rs.path, a.words, "skill",
@@ -157,14 +181,15 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
     for c in rs.constraints:
         phi = _constraint_formula(c, channels, scene, own)
         if phi is not None:
+            said = (_keepout_words(c, scene, goal.subject, params) if c.kind == "avoid"
+                    else _constraint_words(c, scene, own))
             clauses.append(Clause(c.kind, Always(phi, 0, span), anchor, c.path,
                                   c.text or _constraint_words(c, scene, own), c.scope,
-                                  f"throughout 0..{span * dt:g} {clock}: "
-                                  f"{_constraint_words(c, scene, own)}"))
+                                  f"throughout 0..{span * dt:g} {clock}: {said}"))
     return PlanSubtask(
         index=rs.index, skill=skill.name, description=rs.description, executor=rs.executor,
         params=params, window=window, clauses=tuple(clauses), channels=channels.items,
-        motion=_motion(rs, goal, override, scene), source=rs.path, dt=dt,
+        motion=_motion(rs, goal, override, scene, placement), source=rs.path, dt=dt,
     )
 
 
@@ -223,7 +248,9 @@ def _constraint_formula(c: ResolvedConstraint, channels: _Channels, scene: Scene
         return signal(channels.name(inst)) >= 0
     if c.kind == "speed_limit":
         return signal(channels.name(instance("speed_below", limit=c.values["max_speed"]))) >= 0
-    return None  # timing and goal_position shape the goal clause instead
+    if c.kind == "max_height":
+        return signal(channels.name(instance("below_height", height=c.values["height"]))) >= 0
+    return None  # timing, goal_position, min_lift, distance_band, region shape the goal instead
 
 
 def _timing_words(c: ResolvedConstraint) -> str:
@@ -245,11 +272,79 @@ def _constraint_words(c: ResolvedConstraint, scene: Scene, own: set[str]) -> str
         return f"avoid {', '.join(c.entities)} by {v['margin']:g} m"
     if c.kind == "safe_height":
         return f"keep {v['clearance']:g} m above {', '.join(_safe_entities(c, scene, own))}"
+    if c.kind == "max_height":
+        return f"gripper and carried object at most {v['height']:g} m above the table"
     return f"speed at most {v['max_speed']:g} m/s"
 
 
+def keepout_radius(obstacle: str, margin: float, scene: Scene,
+                   carried: str | None = None) -> tuple[float, float, str]:
+    """The keep-out radius an ``avoid`` puts around an entity's centre, for the tool point.
+
+    The user's distance (``margin``) is the gap kept between the footprints; the radius adds
+    only what the geometry requires: the entity's footprint radius and the larger of the
+    gripper's and the carried object's (the ``avoid`` predicate keeps both bodies out).
+
+    Returns:
+        ``(radius, body_radius, body)``: metres, and which body sets ``body_radius``.
+    """
+    body, name = scene.platform.ee_radius, "the gripper"
+    if carried is not None and carried in scene and scene.get(carried).geometry.radius > body:
+        body, name = scene.get(carried).geometry.radius, carried
+    return scene.get(obstacle).geometry.radius + body + margin, body, name
+
+
+def _keepout_words(c: ResolvedConstraint, scene: Scene, subject: str,
+                   params: Mapping[str, Any]) -> str:
+    carried = params.get("object") if subject != END_EFFECTOR else None
+    parts = []
+    for e in c.entities:
+        radius, body, name = keepout_radius(e, c.values["margin"], scene, carried)
+        parts.append(f"at least {radius:.3f} m from {e}'s centre = its radius "
+                     f"{scene.get(e).geometry.radius:.3f} + {name}'s footprint {body:.3f} + "
+                     f"the distance asked {c.values['margin']:g} m")
+    return ("the tool point " + "; ".join(parts) + " (the footprints are what the geometry "
+            "adds; the MPC plans with its own small safety margin on top, which is not "
+            "checked)")
+
+
+def _area_atoms(rs: ResolvedSubtask, subject: str) -> list[Atom]:
+    """The goal atoms of a subtask's distance_band and region constraints."""
+    out = []
+    for c in rs.constraints:
+        v = c.values
+        if c.kind == "distance_band":
+            for e in c.entities:
+                bounds = " and ".join(
+                    w for w in ((f"at least {v['min']:g} m" if v["min"] is not None else ""),
+                                (f"at most {v['max']:g} m" if v["max"] is not None else "")) if w)
+                out.append(Atom(instance("distance_band", subject=subject, entity=e,
+                                         lo=v["min"], hi=v["max"]),
+                                f"{subject} {bounds} from {e}'s centre"))
+        elif c.kind == "region":
+            (x_lo, x_hi), (y_lo, y_hi) = v["x"], v["y"]
+            out.append(Atom(instance("in_box", subject=subject, x_lo=x_lo, x_hi=x_hi,
+                                     y_lo=y_lo, y_hi=y_hi),
+                            f"{subject} in x {_span(x_lo, x_hi)}, y {_span(y_lo, y_hi)}"))
+    return out
+
+
+def _span(lo: float | None, hi: float | None) -> str:
+    return f"[{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}] m"
+
+
+def _lift_atom(c: ResolvedConstraint, obj: str, scene: Scene) -> Atom:
+    surface = surface_below(obj, scene)
+    return Atom(instance("raised", object=obj, height=c.values["height"], surface=surface),
+                f"{obj} raised {c.values['height']:g} m above the surface at {surface:g} m")
+
+
 def _motion(rs: ResolvedSubtask, goal: SkillGoal, override: ResolvedConstraint | None,
-            scene: Scene) -> Motion | None:
+            scene: Scene, placement: Placement | None = None) -> Motion | None:
+    if placement is not None and placement.chosen and placement.point is not None:
+        moves = None if goal.subject == END_EFFECTOR else goal.subject
+        return Motion(placement.reference, placement.offset, placement.point, True, moves,
+                      _radius(moves, scene))
     target = rs.skill.target(rs.params, scene)
     if override is not None:
         point = tuple(override.values["point"])

@@ -7,7 +7,13 @@ Checks, each with a stable issue code:
 - ``window_too_early``: a goal window that closes before the subtask can finish, given the
   earliest finish of the subtasks before it (straight-line distance / speed, with the platform's
   maximum speed or the subtask's speed limit; ``wait`` takes its duration).
-- ``goal_in_keepout``: a goal whose target lies inside a region the same subtask must avoid.
+- ``goal_in_keepout``: a goal whose target lies inside a region the same subtask must avoid
+  (the keep-out radius: the entity's footprint + the gripper's or carried object's + the
+  distance asked).
+- ``target_overlaps_reference`` / ``target_overlaps``: a placement beside a reference (offsets
+  are centre to centre) whose footprint overlaps the reference or another object.
+- ``starts_above_ceiling``: a ``max_height`` the gripper already exceeds when its subtask
+  starts.
 - ``contradiction``: two clauses on the same signal that cannot both hold, e.g.
   ``G[a,b](x >= 0.3)`` with ``F[c,d](x <= 0.1)`` where ``[c,d]`` lies inside ``[a,b]``
   (``released.o`` is read as ``-holding.o``).
@@ -20,9 +26,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+from stepstl.compiler.compile import keepout_radius
 from stepstl.compiler.plan import TASK, Motion, Plan, PlanSubtask
+from stepstl.spec.geometry import overlap_issues
 from stepstl.spec.issues import Issue, shown
 from stepstl.stl import Always, And, Eventually, Formula, Predicate
 from stepstl.world.scene import Scene
@@ -58,6 +66,8 @@ def check_consistency(
         issues += _contradictions(sub)
         issues += _keepout(sub, scene)
     issues += _timing(plan, scene)
+    issues += _ceilings(plan, scene)
+    issues += _footprints(plan, scene)
     issues += _references(plan, scene)
     for check in extra_checks:
         issues += list(check(plan, scene))
@@ -131,6 +141,69 @@ def _target(m: Motion, positions: dict[str, tuple[float, float, float]]) -> tupl
     return (ref[0] + m.offset[0], ref[1] + m.offset[1], ref[2] + m.offset[2])
 
 
+# --- footprints -----------------------------------------------------------------------------
+
+
+def _footprints(plan: Plan, scene: Scene) -> list[Issue]:
+    """A placement beside a reference whose target overlaps the reference's or another object's
+    footprint (offsets are centre to centre), on the scene as the earlier subtasks leave it."""
+    issues: list[Issue] = []
+    live = scene
+    for sub in plan.subtasks:
+        m = sub.motion
+        offset = sub.params.get("offset", (0.0, 0.0, 0.0))
+        if (sub.skill in ("place", "push") and m is not None and m.reference is not None
+                and math.hypot(offset[0], offset[1]) > 1e-12
+                and tuple(m.offset[:2]) == tuple(offset[:2])):
+            issues += overlap_issues(sub.source, sub.params, live)
+        if m is not None and m.moves is not None and m.moves in live:
+            old = live.get(m.moves).pose
+            z = m.point[2] if not m.planar else old.position[2]
+            live = live.with_poses({m.moves: replace(old, position=(m.point[0], m.point[1], z))})
+    return issues
+
+
+# --- height limits --------------------------------------------------------------------------
+
+
+def _ceilings(plan: Plan, scene: Scene) -> list[Issue]:
+    """A max_height that the gripper already exceeds when its subtask starts (at home, or at the
+    previous subtask's target): the G clause would be violated at its first sample."""
+    issues: list[Issue] = []
+    table = scene.platform.table_height
+    z = scene.platform.home[2]
+    held: str | None = None
+    for sub in plan.subtasks:
+        for name, inst in sub.channels.items():
+            if inst.predicate != "below_height":
+                continue
+            top = z + (0.5 * scene.get(held).geometry.height if held in scene else 0.0)
+            limit = table + inst.kwargs["height"]
+            if top > limit + 1e-9:
+                where = "at home" if sub.index == 0 else f"where subtask {sub.index - 1} ends"
+                issues.append(Issue(
+                    f"{sub.source}.constraints", "starts_above_ceiling",
+                    f"subtask {sub.index} ({sub.skill}) starts with the "
+                    + (f"carried {held}'s top" if held else "gripper")
+                    + f" {top - table:.3f} m above the table ({where}), above its max_height of "
+                    f"{inst.kwargs['height']:g} m ({name})",
+                    f"a max_height of at least {top - table:.3f} m, or a start below "
+                    f"{inst.kwargs['height']:g} m", f"{top - table:.3f} m",
+                    "attach the height limit to the subtasks it is about (e.g. the carry, not "
+                    "the approach from home), or add a move down before it"))
+        m = sub.motion
+        if m is not None:
+            if m.planar and m.moves is not None:
+                z = table + 0.5 * scene.get(m.moves).geometry.height
+            else:
+                z = m.point[2]
+        if sub.skill == "pick":
+            held = sub.params["object"]
+        elif sub.skill in _GRASPING:
+            held = None
+    return issues
+
+
 # --- keep-out -------------------------------------------------------------------------------
 
 
@@ -143,15 +216,21 @@ def _keepout(sub: PlanSubtask, scene: Scene) -> list[Issue]:
         if inst.predicate != "avoid":
             continue
         obs = scene.get(inst.kwargs["obstacle"])
-        need = obs.geometry.radius + sub.motion.body_radius + inst.kwargs["margin"]
+        margin = inst.kwargs["margin"]
+        need, body, who = keepout_radius(obs.name, margin, scene, sub.motion.moves)
         d = math.dist(target[:2], obs.position[:2])
-        if d < need:
+        if d < need - 1e-9:
             issues.append(Issue(
                 f"{sub.source}.params", "goal_in_keepout",
                 f"subtask {sub.index} ({sub.skill}) targets ({target[0]:.3f}, {target[1]:.3f}), "
-                f"{d:.3f} m from {obs.name}, inside the region it must avoid ({name})",
-                f"a target at least {need:.3f} m from {obs.name} in the table plane",
-                f"{d:.3f} m", f"move the target away from {obs.name}, or reduce the avoid margin",
+                f"{d:.3f} m from {obs.name}'s centre, inside the region it must avoid ({name}): "
+                f"the keep-out radius is {need:.3f} m = {obs.name}'s radius "
+                f"{obs.geometry.radius:.3f} + {who}'s footprint {body:.3f} + the distance asked "
+                f"{margin:g} m",
+                f"a target at least {need:.3f} m from {obs.name}'s centre in the table plane",
+                f"{d:.3f} m", f"move the target away from {obs.name}"
+                + (f", or ask for at most {max(d - need + margin, 0.0):.3f} m of distance"
+                   if d - need + margin > 0 else ""),
             ))
     return issues
 

@@ -23,6 +23,12 @@ a task-anchored window is over    :class:`~stepstl.errors.ReplanError`: the inst
                                   what the user asked for
 ================================  =====================================================
 
+Recovery moves (rising out of a clearance zone, backing out of a keep-out, setting a held
+object down) never leave the workspace box or the arm's reach (``Platform.reach``): a rise is
+clipped into the box and pulled in toward the base (:func:`admissible`), a way out of a
+keep-out that would leave them follows the zone's edge instead, a set-down spot is chosen among
+reachable ones; the subtask's description, quoted in the revision's reason, says which.
+
 Only the failed subtask (and what it depends on) is touched; every other subtask and every
 other parameter is left exactly as it was -- the seed's point that structured feedback allows a
 targeted correction, where scalar feedback invites re-generating the whole plan.
@@ -284,9 +290,37 @@ def _rise(fb: Any, scene: Any, clearance: float) -> Subtask | None:
     height = max(tops) + clearance + below + 0.01
     if height <= z:
         return None  # already high enough over everything below
-    height = min(height, scene.platform.workspace_hi[2])
-    return Subtask(skill="move_to", params={"point": [round(x, 4), round(y, 4), round(height, 4)]},
-                   description=f"rise to {height:.3f} m, clear of what is below")
+    point, note = admissible((x, y, height), scene)
+    short = max(tops) + clearance + below - point[2]
+    if short > 0:
+        note += f"; {short:.3f} m short of the clearance there"
+    return Subtask(skill="move_to", params={"point": [round(v, 4) for v in point]},
+                   description=f"rise to {point[2]:.3f} m, clear of what is below"
+                               + (f" ({note.lstrip('; ')})" if note else ""))
+
+
+def admissible(point: tuple[float, float, float], scene: Any) -> tuple[tuple[float, float, float], str]:
+    """``point`` clipped into the workspace box and pulled in toward the arm's base to its reach
+    at that height (5 mm inside), and what was done to it ('' when nothing)."""
+    p = scene.platform
+    clipped = tuple(min(max(v, lo), hi) for v, lo, hi in zip(point, p.workspace_lo, p.workspace_hi))
+    notes = []
+    if any(abs(a - b) > 1e-9 for a, b in zip(clipped, point)):
+        notes.append(f"clipped into the workspace from ({', '.join(f'{v:.3f}' for v in point)})")
+    x, y, z = clipped
+    if not p.reaches((x, y, z)):
+        radius = p.reach_at(z) - 0.005
+        bx, by = p.base[0], p.base[1]
+        d = math.hypot(x - bx, y - by)
+        x, y = bx + (x - bx) * radius / d, by + (y - by) * radius / d
+        notes.append(f"pulled in to the arm's reach ({radius + 0.005:.3f} m at {z:.3f} m)")
+        x, y, z = (min(max(v, lo), hi) for v, lo, hi in zip((x, y, z), p.workspace_lo,
+                                                               p.workspace_hi))
+    return (float(x), float(y), float(z)), "; ".join(notes)
+
+
+def _inside(point: tuple[float, float, float], scene: Any) -> bool:
+    return scene.platform.contains(point) and scene.platform.reaches(point)
 
 
 def _retreat(fb: Any, scene: Any, margin: float) -> Subtask | None:
@@ -311,8 +345,24 @@ def _retreat(fb: Any, scene: Any, margin: float) -> Subtask | None:
     if d >= r:
         return None
     tx, ty = cx + (x - cx) / d * r, cy + (y - cy) / d * r
+    how = ""
+    if not _inside((tx, ty, z), scene):
+        # straight out leaves the workspace or the reach: back out along the zone's edge to the
+        # nearest point that is inside both (another recovery, said so)
+        around = [(cx + r * math.cos(a), cy + r * math.sin(a), z)
+                  for a in np.linspace(-math.pi, math.pi, 72, endpoint=False)]
+        around = [q for q in around if _inside(q, scene)]
+        if not around:
+            raise ReplanError(
+                f"the gripper is inside the {obs.name}'s widened keep-out zone and no way out of "
+                f"it (radius {r:.3f} m) stays inside the workspace and the arm's reach; lower "
+                "the avoid margin or restart the task")
+        tx, ty, _ = min(around, key=lambda q: math.hypot(q[0] - x, q[1] - y))
+        how = (" (straight out would leave the workspace or the arm's reach: backs out to the "
+               "nearest point of the zone's edge inside both)")
     return Subtask(skill="move_to", params={"point": [round(tx, 4), round(ty, 4), round(z, 4)]},
-                   description=f"back out of the {obs.name.replace('_', ' ')}'s keep-out zone")
+                   description=f"back out of the {obs.name.replace('_', ' ')}'s keep-out zone"
+                               + how)
 
 
 def _set_down(obj: str, fb: Any, scene: Any, failed: Subtask) -> Subtask:
@@ -323,22 +373,26 @@ def _set_down(obj: str, fb: Any, scene: Any, failed: Subtask) -> Subtask:
     lo, hi = scene.platform.workspace_lo, scene.platform.workspace_hi
     r = ent.geometry.radius + 0.03
     best = None
+    z_rest = scene.platform.table_height + 0.5 * ent.geometry.height
     for gx in np.linspace(lo[0] + r, hi[0] - r, 25):
         for gy in np.linspace(lo[1] + r, hi[1] - r, 17):
+            if not scene.platform.reaches((gx, gy, z_rest)):
+                continue  # the box is not reachability: its far corners are out of reach
             if all(math.hypot(gx - e.position[0], gy - e.position[1]) > e.geometry.radius + r
                    for e in scene.entities if e.name != obj):
                 d = math.hypot(gx - x, gy - y)
                 if best is None or d < best[0]:
                     best = (d, float(gx), float(gy))
     if best is None:
-        raise ReplanError(f"no free spot on the table to set {obj} down; clear some space")
+        raise ReplanError(f"no free spot on the table within the arm's reach to set {obj} "
+                          "down; clear some space")
     z = scene.platform.table_height + 0.5 * ent.geometry.height
     ref = failed.params.get("base") or failed.params.get("reference") or obj
     point = [round(best[1], 4), round(best[2], 4), round(z, 4)]
     return Subtask(skill="place", params={"object": obj, "reference": ref},
                    constraints=[{"kind": "goal_position", "point": point}],
                    description=f"set the {obj.replace('_', ' ')} down at ({point[0]:.2f}, "
-                               f"{point[1]:.2f})")
+                               f"{point[1]:.2f}), a free spot inside the workspace and reach")
 
 
 def _needs_pick(sub: Subtask, fb: Any, *, set_down: bool = False) -> Subtask | None:
@@ -368,4 +422,4 @@ def _finish(prev: TaskSpec, subtasks: list[Subtask], constraints: list, revision
     return spec
 
 
-__all__ = ["SAFETY", "repair"]
+__all__ = ["SAFETY", "admissible", "repair"]

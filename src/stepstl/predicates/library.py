@@ -33,6 +33,7 @@ PARAM_KINDS = {
     "vector3": "[x, y, z] in metres (an offset)",
     "point": "[x, y, z] in metres (a position)",
     "length": "a length in metres",
+    "coordinate": "a coordinate in metres (any sign)",
     "speed": "a speed in m/s",
     "axes": "a non-empty subset of 'xyz', e.g. 'xy'",
     "bool": "true or false",
@@ -143,6 +144,8 @@ def _check_value(pred: str, spec: ParamSpec, value: Any) -> Any:
         if isinstance(value, str) or not isinstance(value, (list, tuple)) or len(value) != 3:
             raise PredicateError(f"{where} must be {PARAM_KINDS[spec.kind]}, got {value!r}")
         return tuple(_real(v, where) for v in value)
+    if spec.kind == "coordinate":
+        return _real(value, where)
     if spec.kind in ("length", "speed"):
         out = _real(value, where)
         if out < 0:
@@ -382,7 +385,8 @@ def _in_region(ops, state, scene, *, subject, region, margin):
     "bodies of |p_body - c|_xy - r_obstacle - r_body - margin (m).",
     (
         ParamSpec("obstacle", "entity", "the entity to keep away from", required=True),
-        ParamSpec("margin", "length", "extra clearance beyond touching, m", 0.05),
+        ParamSpec("margin", "length", "the gap kept between the footprints (the user's "
+                  "distance; 0: no contact), m", 0.0),
     ),
     ("ee_position", "held", "poses"),
 )
@@ -616,6 +620,105 @@ def _safe_end_effector(ops, state, scene, *, entities, clearance):
             out = m if out is None else ops.minimum(out, m)
     if out is None:  # only the held object was listed: nothing to keep clear of
         return ops.const(clearance, like) + ops.zeros_like(state.gripper_width)
+    return out
+
+
+@_register(
+    "below_height",
+    "The gripper and the carried object stay low: table + height - max(z_ee, top(held)) (m); "
+    "the gripper's height is its tool point's, the carried object's its top face's. The "
+    "max_height constraint guards a subtask with it: G[0,T](below_height >= 0).",
+    (ParamSpec("height", "length", "largest height above the table top, m", required=True),),
+    ("ee_position", "held"),
+)
+def _below_height(ops, state, scene, *, height):
+    like = state.ee_position
+    ceiling = ops.const(scene.platform.table_height + height, like[..., 2])
+    out = ceiling - like[..., 2]
+    if state.held is not None:
+        top = _position(ops, state.held, state, scene)[..., 2] + ops.const(
+            _half_height(state.held, scene), like[..., 2])
+        out = ops.minimum(out, ceiling - top)
+    return out
+
+
+@_register(
+    "raised",
+    "The object is held with its bottom at least height above the surface it rested on: "
+    "bottom(object) - surface - height while held; -(height + |p_ee - grasp point|) while "
+    "not held, which pulls the end effector toward it (m). The min_lift constraint asks for "
+    "it at some time: F[a,b](raised >= 0).",
+    (
+        ParamSpec("object", "entity", "the object to raise", required=True),
+        ParamSpec("height", "length", "smallest gap between its bottom and the surface, m",
+                  required=True),
+        ParamSpec("surface", "coordinate", "z of the surface it rested on when the plan was "
+                  "compiled (its bottom then), m", required=True),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _raised(ops, state, scene, *, object, height, surface):
+    like = state.ee_position
+    if state.held != object:
+        d = ops.norm(like - ops.const(grasp_point(object, scene), like))
+        return -(d + ops.const(height, like))
+    bottom = _position(ops, object, state, scene)[..., 2] - ops.const(
+        _half_height(object, scene), like[..., 2])
+    return bottom - ops.const(surface + height, like[..., 2])
+
+
+@_register(
+    "distance_band",
+    "The subject's centre is between lo and hi from an entity's centre, centre to centre in "
+    "the table plane: min(d - lo, hi - d) with d = |p_subject - c_entity|_xy; an open side "
+    "(None) drops its term (m).",
+    (
+        _SUBJECT,
+        ParamSpec("entity", "entity", "the entity the distance is measured from", required=True),
+        ParamSpec("lo", "length", "smallest distance, m (None: no lower bound)"),
+        ParamSpec("hi", "length", "largest distance, m (None: no upper bound)"),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _distance_band(ops, state, scene, *, subject, entity, lo, hi):
+    like = state.ee_position
+    d = _dist_xy(ops, _position(ops, subject, state, scene),
+                 ops.const(scene.get(entity).position, like))
+    parts = []
+    if lo is not None:
+        parts.append(d - ops.const(lo, like[..., 0]))
+    if hi is not None:
+        parts.append(ops.const(hi, like[..., 0]) - d)
+    if not parts:
+        raise PredicateError("distance_band needs lo or hi (or both); both are None")
+    return parts[0] if len(parts) == 1 else ops.minimum(parts[0], parts[1])
+
+
+@_register(
+    "in_box",
+    "The subject's centre is inside an axis-aligned box of table coordinates: the minimum of "
+    "x - x_lo, x_hi - x, y - y_lo, y_hi - y over the bounds given (None: open) (m).",
+    (
+        _SUBJECT,
+        ParamSpec("x_lo", "coordinate", "smallest x, m (None: open)"),
+        ParamSpec("x_hi", "coordinate", "largest x, m (None: open)"),
+        ParamSpec("y_lo", "coordinate", "smallest y, m (None: open)"),
+        ParamSpec("y_hi", "coordinate", "largest y, m (None: open)"),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _in_box(ops, state, scene, *, subject, x_lo, x_hi, y_lo, y_hi):
+    p = _position(ops, subject, state, scene)
+    like = p[..., 0]
+    parts = []
+    for axis, bound, sign in ((0, x_lo, 1.0), (0, x_hi, -1.0), (1, y_lo, 1.0), (1, y_hi, -1.0)):
+        if bound is not None:
+            parts.append(sign * (p[..., axis] - ops.const(bound, like)))
+    if not parts:
+        raise PredicateError("in_box needs at least one bound; all four are None")
+    out = parts[0]
+    for part in parts[1:]:
+        out = ops.minimum(out, part)
     return out
 
 

@@ -332,7 +332,7 @@ class MpcExecutor:
 
 #: Clause kinds whose invariants (``G``) the MPC plans with a safety margin in the formula: the
 #: user's constraints (the skills' guards get it on predicted samples, see guard_channels).
-INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit")
+INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit", "max_height")
 
 
 def guard_channels(subtask: PlanSubtask) -> tuple[str, ...]:

@@ -206,7 +206,9 @@ class _Active:
         self.monitors = [Monitor(p, threshold=threshold) for p in self.parts]
         self.whole = Monitor(self.formula, threshold=threshold)
         self.samples: dict[str, list[float]] = {ch: [] for ch in subtask.channels}
-        self.goals = [i for i, c in enumerate(subtask.clauses) if c.kind == "goal"]
+        # what completion waits for: the goal, and a min_lift clause (F: the object raised at
+        # some time during the carry), which is an event of the subtask too
+        self.goals = [i for i, c in enumerate(subtask.clauses) if c.kind in ("goal", "min_lift")]
         self.verdicts: list[Verdict] = []
         self.whole_verdict: Verdict | None = None
 

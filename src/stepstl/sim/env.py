@@ -47,6 +47,13 @@ log = logging.getLogger(__name__)
 GRIPPER_OPEN = 0.084  #: widest jaw opening (m)
 _PALM_RADIUS = 0.062  # half-diagonal of the palm box (0.058 x 0.022 m half-extents)
 _FINGER_DEPTH = 0.022  # fingertips below the tcp site (pads end 0.095 m below the gripper body)
+#: (tcp height, reach radius from the base in the table plane), tool pointing down, m: the
+#: shoulder-lift/elbow/wrist-1 chain (0.244 + 0.213 m from the shoulder at 0.152 m) carries the
+#: wrist 0.165 m above the tcp and 0.085 m inward, with the 0.131 m lateral wrist offset, so
+#: r(z) = hypot(0.085 + sqrt(0.457^2 - (z + 0.013)^2), 0.131), rounded down to 5 mm (the IK
+#: reaches every direction up to it; tests/sim/test_control.py checks the table).
+ARM_REACH = ((0.0, 0.555), (0.05, 0.55), (0.1, 0.54), (0.15, 0.525), (0.2, 0.505),
+             (0.25, 0.475), (0.3, 0.435))
 _CONTROL_MODES = ("position", "velocity")
 _CAMERAS = ("front", "top", "wrist")
 
@@ -394,7 +401,8 @@ class TabletopEnv(gym.Env):
             workspace_hi=tuple(self.scenario.workspace_hi),
             table_height=0.0, dt=self.config.dt, home=tuple(self.config.home_pos),
             max_speed=self.config.controller.max_speed, ee_radius=_PALM_RADIUS,
-            gripper_max_width=GRIPPER_OPEN, finger_depth=_FINGER_DEPTH,
+            gripper_max_width=GRIPPER_OPEN, finger_depth=_FINGER_DEPTH, base=(0.0, 0.0, 0.0),
+            reach=ARM_REACH,
         )
 
     def mask_labels(self) -> dict[int, Any]:

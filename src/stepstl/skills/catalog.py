@@ -28,6 +28,7 @@ PARAM_TYPES = {
     "length": "a length: number in m, or a string such as \"8 cm\"",
     "duration": "a duration: number in s, or a string such as \"5 s\"",
     "speed": "a speed: number in m/s, or a string such as \"10 cm/s\"",
+    "range": "[lo, hi]: two lengths (m, or strings such as \"5 cm\"), null for an open side",
 }
 
 
@@ -74,10 +75,14 @@ CONSTRAINT_KINDS: dict[str, ConstraintKind] = {
     for k in (
         ConstraintKind(
             "avoid",
-            (("margin", "length", False, "clearance beyond touching, default 0.05 m"),),
+            (("margin", "length", False, ("the user's distance (\"keep 12 cm from the stove\"): "
+                                           "the gap between the entity's footprint and the "
+                                           "gripper's or carried object's footprint, default 0 "
+                                           "(no contact)")),),
             "keep the end effector and the held object out of the footprint circles of the "
             "entities in applies_to (entity names or roles, e.g. [\"obstacle\"]) for the whole "
-            "subtask: G[0,T](avoid.<entity> >= 0)",
+            "subtask: G[0,T](avoid.<entity> >= 0); the keep-out radius around the entity's "
+            "centre is its radius + the gripper's (or carried object's) radius + margin",
         ),
         ConstraintKind(
             "time_window",
@@ -117,6 +122,38 @@ CONSTRAINT_KINDS: dict[str, ConstraintKind] = {
             "speed_limit",
             (("max_speed", "speed", True, "largest end-effector speed, m/s"),),
             "the end effector never moves faster than max_speed: G[0,T](speed_below >= 0)",
+        ),
+        ConstraintKind(
+            "max_height",
+            (("height", "length", True, "largest height above the table, m"),),
+            "the gripper (its tool point) and the carried object (its top) are never higher "
+            "than `height` above the table during the subtask (\"never lift it higher than 15 "
+            "cm\"): G[0,T](below_height >= 0)",
+        ),
+        ConstraintKind(
+            "min_lift",
+            (("height", "length", True,
+              "smallest lift of the object's bottom above the surface it rested on, m"),),
+            "the carried object is raised at least `height` above its support at some time "
+            "(\"raise it at least 8 cm\"; pick, place, stack): for pick part of the goal, "
+            "F[0,T](holding & lifted & raised); when carrying, F[0,T](raised.<object> >= 0)",
+        ),
+        ConstraintKind(
+            "distance_band",
+            (("min", "length", False, "smallest centre-to-centre distance, m (null: none)"),
+             ("max", "length", False, "largest centre-to-centre distance, m (null: none)")),
+            "the placed object (or the end effector for move_to) ends at least `min` and at "
+            "most `max` from the centre of the one entity in applies_to, measured centre to "
+            "centre in the table plane (\"no closer than 10 cm to the mug\"): part of the goal, "
+            "F[a,b](... & distance_band.<subject>.<entity> >= 0); one constraint per entity",
+        ),
+        ConstraintKind(
+            "region",
+            (("x", "range", False, "[lo, hi] in m (null for an open side)"),
+             ("y", "range", False, "[lo, hi] in m (null for an open side)")),
+            "the placed object's centre (or the end effector for move_to) ends inside the box "
+            "x in [lo, hi], y in [lo, hi] of table coordinates: part of the goal, "
+            "F[a,b](... & in_box.<subject> >= 0)",
         ),
         ConstraintKind(
             "goal_position",
@@ -466,6 +503,14 @@ _OBJ = (Role.MANIPULATED,)
 _ZERO = (0.0, 0.0, 0.0)
 _TOL = SkillParam("tolerance", "length", "allowed distance from the goal, m", False, 0.02)
 _NO_GOAL_OVERRIDE = tuple(k for k in ALL_CONSTRAINTS if k != "goal_position")
+#: Constraints on where a placed object (or the end effector) ends up, and on lifting one.
+_WHERE = ("distance_band", "region")
+_LIFT = ("min_lift",)
+
+
+def _without(kinds: tuple[str, ...], *drop: str) -> tuple[str, ...]:
+    return tuple(k for k in kinds if k not in drop)
+
 
 DEFAULT_SKILLS: tuple[SkillDef, ...] = (
     SkillDef(
@@ -478,7 +523,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
                        _ZERO),
             SkillParam("tolerance", "length", "allowed distance from the goal, m", False, 0.01),
         ),
-        ALL_CONSTRAINTS, "mpc", 5.0,
+        _without(ALL_CONSTRAINTS, *_LIFT), "mpc", 5.0,
         "F[0,T](at_offset.end_effector.<target> >= 0)  or  F[0,T](goal_position.end_effector >= 0)",
         _move_to_goal, _ee_target, one_of=(("target", "point"),),
     ),
@@ -486,7 +531,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
         "pick",
         "grasp an object and lift it",
         (SkillParam("object", "entity", "object to grasp", roles=_OBJ),),
-        _NO_GOAL_OVERRIDE, "policy", 6.0,
+        _without(_NO_GOAL_OVERRIDE, *_WHERE), "policy", 6.0,
         "F[0,T](holding.<object> >= 0)",
         _pick_goal, _pick_target,
     ),
@@ -513,7 +558,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
             SkillParam("object", "entity", "the held object", roles=_OBJ),
             SkillParam("base", "entity", "object to stack on", roles=(Role.MANIPULATED, Role.SUPPORT)),
         ),
-        _NO_GOAL_OVERRIDE, "mpc", 6.0,
+        _without(_NO_GOAL_OVERRIDE, *_WHERE), "mpc", 6.0,
         "F[0,T]((on_top_of.<object>.<base> >= 0) & (released.<object> >= 0))",
         _stack_goal, _stack_target,
     ),
@@ -527,7 +572,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
                        False, _ZERO),
             _TOL,
         ),
-        tuple(k for k in ALL_CONSTRAINTS if k != "safe_height"), "policy", 8.0,
+        _without(ALL_CONSTRAINTS, "safe_height", *_LIFT), "policy", 8.0,
         "F[0,T](at_offset.<object>.<reference> >= 0) & G[0,T](released.<object> >= 0)",
         _push_goal, _placed_target("reference"),
     ),
@@ -539,7 +584,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
             SkillParam("height", "length", "height above the entity's top, m", False, 0.1),
             _TOL,
         ),
-        ALL_CONSTRAINTS, "mpc", 5.0,
+        _without(ALL_CONSTRAINTS, *_LIFT, *_WHERE), "mpc", 5.0,
         "F[0,T](G[0,H](at_offset.end_effector.<target> >= 0)), H = 1 s unless hold_for",
         _hover_goal, _hover_target, hold=1.0,
     ),
@@ -547,7 +592,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
         "wait",
         "keep the end effector still for a duration",
         (SkillParam("duration", "duration", "how long to wait, s"),),
-        ("avoid", "safe_height"), "mpc", 0.0,
+        ("avoid", "safe_height", "max_height"), "mpc", 0.0,
         "F[0,0.5 s](G[0,D](hold_still >= 0))",
         _wait_goal, lambda params, scene: None, maintain=True,
     ),
@@ -555,7 +600,7 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
         "go_home",
         "return the end effector to the platform's home position",
         (_TOL,),
-        _NO_GOAL_OVERRIDE, "mpc", 5.0,
+        _without(_NO_GOAL_OVERRIDE, *_LIFT, *_WHERE), "mpc", 5.0,
         "F[0,T](goal_position.end_effector >= 0) with the home position",
         _home_goal, lambda params, scene: Target(scene.platform.home, planar=False),
     ),

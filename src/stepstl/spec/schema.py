@@ -31,7 +31,8 @@ class _ConstraintBase(_Model):
     applies_to: list[StrictStr] = Field(
         default_factory=list,
         description="typed roles (manipulated, support, goal_region, obstacle) or entity names "
-        "the constraint is about; required for avoid, optional for safe_height, empty otherwise",
+        "the constraint is about; required for avoid and distance_band (one entity), optional for "
+        "safe_height, empty otherwise",
     )
     text: StrictStr = Field("", description="the instruction words this constraint comes from")
 
@@ -48,7 +49,9 @@ class Avoid(_ConstraintBase):
     """Keep out of the footprint circles of the entities or roles in ``applies_to``."""
 
     kind: Literal["avoid"]
-    margin: Quantity = Field(0.05, description="clearance beyond touching (m)")
+    margin: Quantity = Field(0.0, description="the user's distance: the gap kept between the "
+                             "entity's footprint and the gripper's or carried object's (m); "
+                             "0: no contact")
 
 
 class TimeWindow(_Timed):
@@ -102,8 +105,43 @@ class GoalPosition(_ConstraintBase):
     tolerance: Quantity = Field(0.01, description="allowed distance (m)")
 
 
+class MaxHeight(_ConstraintBase):
+    """Keep the gripper and the carried object at most ``height`` above the table."""
+
+    kind: Literal["max_height"]
+    height: Quantity = Field(description="largest height above the table (m)")
+
+
+class MinLift(_ConstraintBase):
+    """Raise the carried object at least ``height`` above the surface it rested on."""
+
+    kind: Literal["min_lift"]
+    height: Quantity = Field(description="smallest lift of the object's bottom (m)")
+
+
+class DistanceBand(_ConstraintBase):
+    """End at least ``min`` and at most ``max`` from one entity's centre (centre to centre)."""
+
+    kind: Literal["distance_band"]
+    min: Quantity | None = Field(None, description="smallest centre-to-centre distance (m); "
+                                 "null: no lower bound")
+    max: Quantity | None = Field(None, description="largest centre-to-centre distance (m); "
+                                 "null: no upper bound")
+
+
+class Region(_ConstraintBase):
+    """End inside an axis-aligned box of table coordinates."""
+
+    kind: Literal["region"]
+    x: list[Quantity | None] = Field([None, None], min_length=2, max_length=2,
+                                     description="[lo, hi] x bounds (m); null: open")
+    y: list[Quantity | None] = Field([None, None], min_length=2, max_length=2,
+                                     description="[lo, hi] y bounds (m); null: open")
+
+
 Constraint = Annotated[
-    Union[Avoid, TimeWindow, Deadline, NotBefore, HoldFor, SafeHeight, SpeedLimit, GoalPosition],
+    Union[Avoid, TimeWindow, Deadline, NotBefore, HoldFor, SafeHeight, SpeedLimit, GoalPosition,
+          MaxHeight, MinLift, DistanceBand, Region],
     Field(discriminator="kind"),
 ]
 

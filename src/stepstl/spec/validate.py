@@ -18,13 +18,15 @@ from pydantic import ValidationError
 from stepstl.errors import one_of
 from stepstl.skills.catalog import CONSTRAINT_KINDS, Catalog, SkillDef
 from stepstl.skills.units import UnitProblem, quantity, vector
+from stepstl.spec import geometry
 from stepstl.spec.issues import Issue, shown
 from stepstl.spec.schema import Subtask, TaskSpec
 from stepstl.world.scene import ROLES, Role, Scene
 
-_UNIQUE_KINDS = ("time_window", "deadline", "not_before", "hold_for", "goal_position")
+_UNIQUE_KINDS = ("time_window", "deadline", "not_before", "hold_for", "goal_position",
+                 "max_height", "min_lift", "region")
 _TIMING_KINDS = ("time_window", "deadline", "not_before")
-_APPLIES_TO_KINDS = ("avoid", "safe_height")
+_APPLIES_TO_KINDS = ("avoid", "safe_height", "distance_band")
 
 
 @dataclass(frozen=True)
@@ -252,6 +254,19 @@ class _Checker:
                  received, "choose a target inside the workspace; coordinates are metres, +x "
                  "right of the robot, +y away from it, +z up")
 
+    def _range(self, path: str, value: Any) -> tuple[float | None, float | None] | None:
+        """``[lo, hi]`` coordinates (m, either may be null); None after reporting a problem."""
+        out: list[float | None] = []
+        for k, item in enumerate(value):
+            if item is None:
+                out.append(None)
+                continue
+            got = self._quantity(f"{path}[{k}]", item, "length", nonneg=False)
+            if got is None:
+                return None
+            out.append(got)
+        return out[0], out[1]
+
     def _entity(self, path: str, value: Any, roles: tuple[Role, ...] = ()) -> str | None:
         if not isinstance(value, str):
             self.add(path, "bad_parameter", "expected an entity name", "an entity name from the "
@@ -369,6 +384,13 @@ class _Checker:
 
     def _targets(self, base: str, skill: SkillDef, params: Mapping[str, Any],
                  constraints: list[ResolvedConstraint]) -> None:
+        before = len(self.issues)
+        self._box_targets(base, skill, params, constraints)
+        if len(self.issues) == before:
+            self.issues += geometry.subtask_issues(base, skill, params, constraints, self.scene)
+
+    def _box_targets(self, base: str, skill: SkillDef, params: Mapping[str, Any],
+                     constraints: list[ResolvedConstraint]) -> None:
         if any(c.kind == "goal_position" for c in constraints):
             return  # the override replaces the target; its point was checked already
         target = skill.target(params, self.scene)
@@ -421,6 +443,11 @@ class _Checker:
             value = getattr(c, name)
             if typ == "point":
                 got = self._vector(f"{path}.{name}", value, point=True)
+            elif typ == "range":
+                got = self._range(f"{path}.{name}", value)
+            elif value is None:  # an open bound (distance_band min / max)
+                values[name] = None
+                continue
             else:
                 got = self._quantity(f"{path}.{name}", value, typ)
             if got is not None:
@@ -435,6 +462,9 @@ class _Checker:
             self.add(f"{path}.max_speed", "bad_value", "a speed limit of 0 forbids all motion",
                      "a speed > 0", c.max_speed, "use a positive speed, or the wait skill")
         entities = self._applies_to(path, c)
+        if len(self.issues) == before:
+            for issue in geometry.constraint_issues(path, c, values, entities, self.scene):
+                self.issues.append(issue)
         if len(self.issues) > before:
             return None
         return ResolvedConstraint(
@@ -446,7 +476,8 @@ class _Checker:
             if c.applies_to:
                 self.add(f"{path}.applies_to", "bad_applies_to",
                          f"constraint {c.kind!r} does not take applies_to",
-                         "an empty list (applies_to is used by avoid and safe_height)",
+                         "an empty list (applies_to is used by avoid, safe_height and "
+                         "distance_band)",
                          c.applies_to, "remove applies_to from this constraint")
             return ()
         if c.kind == "avoid" and not c.applies_to:

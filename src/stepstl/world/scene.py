@@ -217,6 +217,21 @@ class Entity:
         return self.pose.position[2] - 0.5 * self.geometry.height
 
 
+def _reach_table(value: Any) -> tuple[tuple[float, float], ...]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or not value:
+        raise SceneError(f"platform reach must be a list of [z, radius] pairs, got {value!r}")
+    out = []
+    for i, item in enumerate(value):
+        z, r = _vector(item, 2, f"platform reach[{i}]")
+        if r <= 0:
+            raise SceneError(f"platform reach[{i}] radius must be positive, got {r}")
+        if out and z <= out[-1][0]:
+            raise SceneError(f"platform reach heights must increase; reach[{i}] has z {z} after "
+                             f"{out[-1][0]}")
+        out.append((z, r))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class Platform:
     """Robot platform metadata.
@@ -232,6 +247,12 @@ class Platform:
         gripper_max_width: gripper opening when fully open, metres.
         finger_depth: how far the fingertips reach below the tool point, metres (what must
             clear a rim the gripper passes over, when it is lower than a held object's bottom).
+        base: the arm's base, metres (the centre its reach is measured from).
+        reach: ``((z, radius), ...)`` with z increasing: how far from the base, in the table
+            plane, the tool point can be placed with the tool pointing down, at height z above
+            the world origin (linear in between, the nearest end beyond), metres; None: no
+            limit beyond the workspace box. The box is not reachability: its far corners may
+            lie beyond the radius.
     """
 
     workspace_lo: tuple[float, float, float]
@@ -243,6 +264,8 @@ class Platform:
     ee_radius: float = 0.02
     gripper_max_width: float = 0.08
     finger_depth: float = 0.0
+    base: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    reach: tuple[tuple[float, float], ...] | None = None
 
     def __post_init__(self) -> None:
         lo = _vector(self.workspace_lo, 3, "platform workspace_lo")
@@ -265,11 +288,47 @@ class Platform:
         if depth < 0:
             raise SceneError(f"platform finger_depth must be >= 0, got {depth}")
         object.__setattr__(self, "finger_depth", depth)
+        object.__setattr__(self, "base", _vector(self.base, 3, "platform base"))
+        if self.reach is not None:
+            object.__setattr__(self, "reach", _reach_table(self.reach))
         if not self.contains(self.home):
             raise SceneError(
                 f"platform home {list(self.home)} lies outside the workspace "
                 f"{list(lo)}..{list(hi)}"
             )
+
+    def reach_at(self, z: float) -> float | None:
+        """The reach radius at height ``z`` (m), or None without a reach table."""
+        if self.reach is None:
+            return None
+        zs = [p[0] for p in self.reach]
+        rs = [p[1] for p in self.reach]
+        if z <= zs[0]:
+            return rs[0]
+        for (z0, r0), (z1, r1) in zip(self.reach, self.reach[1:]):
+            if z <= z1:
+                return r0 + (r1 - r0) * (z - z0) / (z1 - z0)
+        return rs[-1]
+
+    def reaches(self, point: tuple[float, ...], tol: float = 0.0) -> bool:
+        """True when the tool point can be at ``point`` (x, y[, z]; z defaults to the table
+        top): within the reach radius at that height around the base in the table plane
+        (widened by ``tol``); always True without a reach table."""
+        radius = self.reach_at(point[2] if len(point) > 2 else self.table_height)
+        if radius is None:
+            return True
+        return math.hypot(point[0] - self.base[0], point[1] - self.base[1]) <= radius + tol
+
+    def reaches_xy(self, xy: Any, z: float) -> Any:
+        """:meth:`reaches` for many points at one height: ``xy`` of shape ``(N, 2)`` -> ``(N,)``
+        booleans."""
+        import numpy as np
+
+        xy = np.atleast_2d(np.asarray(xy, float))
+        radius = self.reach_at(z)
+        if radius is None:
+            return np.ones(len(xy), bool)
+        return np.hypot(xy[:, 0] - self.base[0], xy[:, 1] - self.base[1]) <= radius
 
     def contains(self, point: tuple[float, ...], tol: float = 0.0) -> bool:
         """True when ``point`` (x, y, z) lies in the workspace box (widened by ``tol``)."""
@@ -399,6 +458,8 @@ class Scene:
                 "ee_radius": p.ee_radius,
                 "gripper_max_width": p.gripper_max_width,
                 "finger_depth": p.finger_depth,
+                "base": list(p.base),
+                "reach": None if p.reach is None else [list(r) for r in p.reach],
             },
             "entities": [
                 {
@@ -427,7 +488,8 @@ class Scene:
         plat = _keys(
             top["platform"], "platform",
             required=("workspace_lo", "workspace_hi", "table_height", "dt"),
-            optional=("home", "max_speed", "ee_radius", "gripper_max_width", "finger_depth"),
+            optional=("home", "max_speed", "ee_radius", "gripper_max_width", "finger_depth",
+                      "base", "reach"),
         )
         platform = Platform(**plat)
         raw = top["entities"]

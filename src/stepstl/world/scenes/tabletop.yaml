@@ -12,6 +12,9 @@ platform:
   ee_radius: 0.062
   gripper_max_width: 0.084
   finger_depth: 0.022
+  # tool-down reach: [tcp height, radius from the base in the table plane] (sim/env.py ARM_REACH)
+  base: [0.0, 0.0, 0.0]
+  reach: [[0.0, 0.555], [0.05, 0.55], [0.1, 0.54], [0.15, 0.525], [0.2, 0.505], [0.25, 0.475], [0.3, 0.435]]
 entities:
   - name: red_cube
     label: {category: cube, color: red, size: small}
