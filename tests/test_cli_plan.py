@@ -21,6 +21,10 @@ def test_plan_prints_spec_validation_and_formulas(capsys) -> None:
     assert "[1] place (mpc): put the red cube 8 cm left of the pink mug" in out
     assert "F[250,400]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0))" in out
     assert "G[0,400](avoid.stove >= 0)" in out
+    # what the keep-out is made of: the footprints and the distance asked, nothing else
+    assert ("avoid: throughout 0..8 s from task start: the tool point at least 0.112 m from "
+            "stove's centre = its radius 0.050 + the gripper's footprint 0.062 + the distance "
+            "asked 0 m") in out
 
 
 def test_plan_json_is_one_object(capsys) -> None:

@@ -137,6 +137,10 @@ def _print_formulas(plan: Any) -> None:
     for sub in plan.subtasks:
         print(f"[{sub.index}] {sub.skill} ({sub.executor}): {sub.description}")
         print(f"    {sub.formula}")
+        for c in sub.clauses:
+            # what the geometry added to a keep-out, and a target a band or region chose
+            if c.kind == "avoid" or (c.kind == "goal" and "no offset given" in c.reading):
+                print(f"    {c.kind}: {c.reading}")
 
 
 def _default_out(instruction: str) -> Path:
