@@ -37,7 +37,10 @@ def reach_avoid_spec(point=TARGET, seconds=5):
         "subtasks": [{"skill": "move_to", "params": {"point": list(point)},
                       "description": "move to the point",
                       "constraints": [{"kind": "deadline", "by": seconds}]}],
-        "constraints": [{"kind": "avoid", "applies_to": ["stove"], "text": "avoiding the stove"}],
+        # a 5 cm gap asked: the straight line from HOME passes through that zone (the stove's
+        # bare footprint plus the gripper's it would miss)
+        "constraints": [{"kind": "avoid", "applies_to": ["stove"], "margin": 0.05,
+                         "text": "avoiding the stove"}],
     }
 
 

@@ -58,8 +58,12 @@ def test_compile_json_and_explain(capsys) -> None:
     assert plan["dt"] == 0.02 and len(plan["subtasks"]) == 2
     assert plan["subtasks"][1]["channels"]["avoid.stove"]["predicate"] == "avoid"
     assert main(["compile", GOOD, "--explain"]) == 0
-    assert "avoid (global, task-anchored, $.constraints[0]): avoiding the stove" in (
-        capsys.readouterr().out)
+    out = capsys.readouterr().out
+    assert ("avoid (global, task-anchored, $.constraints[0]): keeping 5 cm away from the stove"
+            in out)
+    # what the keep-out radius is made of
+    assert ("the tool point at least 0.162 m from stove's centre = its radius 0.050 + the "
+            "gripper's footprint 0.062 + the distance asked 0.05 m") in out
 
 
 def test_compile_invalid_spec_exits_1(capsys) -> None:

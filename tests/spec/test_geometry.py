@@ -91,8 +91,8 @@ def test_an_explicit_offset_outside_the_region_gets_the_nearest_admissible_point
     issue = one(place([{"kind": "region", "x": [0.0, None]}], offset=["-8 cm", 0, 0]))
     assert (issue.path, issue.code) == ("$.subtasks[1].params", "target_outside_area")
     assert "is 0.050 m outside x in [0, inf] m" in issue.message
-    # (0.01, 0.37) would put the cube on the mug: the nearest point clear of it, 1 cm inside
-    assert "the nearest admissible point is (0.010, 0.295)" in issue.hint
+    # (0.02, 0.37) would put the cube on the mug: the nearest point clear of it, 2 cm inside
+    assert "the nearest admissible point is (0.020, 0.295)" in issue.hint
 
 
 def test_no_room_in_the_area() -> None:
@@ -114,9 +114,12 @@ def test_the_chosen_target_lies_inside_the_band_and_region_and_clear_of_objects(
     assert m.point[0] <= -INSET + 1e-9 and m.point[1] >= 0.3 + INSET - 1e-9
     assert m.reference == "pink_mug" and m.offset == pytest.approx(
         (m.point[0] - mug[0], m.point[1] - mug[1], 0.0))
-    # the goal is the area, not the mug's centre
-    names = {i.predicate for i in plan.subtasks[1].channels.values()}
-    assert {"distance_band", "in_box"} <= names and "at_offset" not in names
+    # the goal is the area, not the mug's centre, and the chosen spot within its room
+    chans = plan.subtasks[1].channels
+    assert {"distance_band", "in_box"} <= {i.predicate for i in chans.values()}
+    (spot,) = [i for i in chans.values() if i.predicate == "at_offset"]
+    assert spot.kwargs["offset"] == pytest.approx(m.offset)
+    assert spot.kwargs["tolerance"] == pytest.approx(INSET)
     assert check_consistency(plan, SCENE) == []
 
 
@@ -125,7 +128,8 @@ def test_a_region_on_a_goal_region_keeps_the_object_in_it() -> None:
     plan = compile_plan(data, CATALOG, SCENE)
     sub = plan.subtasks[1]
     assert str(sub.clauses[0].formula).startswith(
-        "F[0,300]((in_region.green_cube.tray >= 0) & (in_box.green_cube >= 0)")
+        "F[0,300]((in_region.green_cube.tray >= 0) & (at_offset.green_cube.tray >= 0) & "
+        "(in_box.green_cube >= 0)")
     tray = SCENE.get("tray")
     assert sub.motion.point[0] <= 0.24 - INSET + 1e-9
     assert math.dist(sub.motion.point[:2], tray.position[:2]) <= tray.geometry.inner_radius

@@ -83,6 +83,9 @@ class _Channels:
 
 #: Time a maintaining skill (``wait``) has to come to rest before its goal must hold, s.
 SETTLE_S = 0.5
+#: Smallest tolerance of the spot a band or region chooses, m (a thin area's spot has less
+#: room than the place skill's tolerance).
+MIN_SPOT_TOLERANCE = 0.005
 
 
 def _steps(seconds: float, dt: float) -> int:
@@ -108,8 +111,16 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
         goal = skill.goal({**params, "offset": placement.offset}, scene)
     spatial = list(goal.spatial)
     if placement is not None and placement.chosen:
+        # the area is the goal; the spot chosen inside it steers the MPC there (within a
+        # tolerance no larger than the spot's room, so that reaching it keeps the object inside
+        # the area) instead of to the area's nearest edge
         spatial = [Atom(instance("in_region", subject=goal.subject, region=placement.inside),
                         f"{goal.subject} in {placement.inside}")] if placement.inside else []
+        tol = max(MIN_SPOT_TOLERANCE, min(params["tolerance"], placement.room))
+        spatial.append(Atom(
+            instance("at_offset", subject=goal.subject, reference=placement.reference,
+                     offset=placement.offset, tolerance=round(tol, 4), planar=True),
+            f"{goal.subject} within {tol:.3f} m of the spot chosen inside the area"))
     spatial += _area_atoms(rs, goal.subject)
     override = by_kind.get("goal_position", [None])[0]
     if override is not None:

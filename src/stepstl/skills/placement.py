@@ -26,9 +26,10 @@ from stepstl.world.scene import Scene
 
 #: Grid spacing of the search for a point inside a placement area, m.
 GRID = 0.005
-#: How far inside a band's or a box's edges a chosen target prefers to be, m (the MPC needs
-#: room for its tolerance; a thinner area still gets a point, on its middle line).
-INSET = 0.01
+#: How far inside a band's or a box's edges a chosen target prefers to be, m: the place
+#: skill's default tolerance, so that reaching the chosen spot within it keeps the object
+#: inside the area (a thinner area still gets a point, on its middle line).
+INSET = 0.02
 #: Gap kept between the placed body's footprint and other entities' footprints, m.
 FOOTPRINT_GAP = 0.005
 
@@ -187,6 +188,7 @@ class Placement:
             band or region says where, the reference only anchors the search).
         inside: the support or goal region the chosen point lies on or in, or None.
         area: the subtask's placement area (empty without band or region constraints).
+        room: how far inside every band and box the chosen point is, m (0 unless chosen).
     """
 
     point: tuple[float, float, float] | None
@@ -195,6 +197,7 @@ class Placement:
     chosen: bool
     inside: str | None
     area: Area
+    room: float = 0.0
 
 
 #: Skills whose target a placement area may choose (a placed or pushed object with no offset).
@@ -239,7 +242,8 @@ def resolve_target(skill: object, params: dict, constraints: Sequence[object],
     if xy is None:
         return Placement(None, (0.0, 0.0, 0.0), ref.name, True, inside, a)
     offset = (round(xy[0] - ref.position[0], 4), round(xy[1] - ref.position[1], 4), 0.0)
-    return Placement((xy[0], xy[1], ref.position[2]), offset, ref.name, True, inside, a)
+    room = float(a.margin(np.asarray(xy), scene)[0])
+    return Placement((xy[0], xy[1], ref.position[2]), offset, ref.name, True, inside, a, room)
 
 
 __all__ = ["CHOOSING", "FOOTPRINT_GAP", "GRID", "INSET", "Area", "Band", "Box", "Placement", "area",
