@@ -10,13 +10,16 @@ import pytest
 from stepstl.errors import PerceptionError
 from stepstl.perception import (
     InstanceMask,
+    MaskGeneratorSegmenter,
     MaskLabel,
     RGBDFrame,
     SegmentationChannelSegmenter,
     TableLabeler,
     color_name,
     detect,
+    entity_name,
     estimate_pose,
+    fit_circle,
     perceive,
     wrap_yaw,
 )
@@ -127,3 +130,66 @@ def test_color_name_picks_the_dominant_colour():
     assert color_name(dark_blue) == "blue"
     with pytest.raises(PerceptionError, match="no pixels"):
         color_name(frame.rgb, np.zeros(frame.shape, bool))
+
+
+@pytest.mark.parametrize(("label", "name", "role"), [
+    (Label("cube", "red"), "red_cube", Role.MANIPULATED),
+    (Label("mug", "pink"), "pink_mug", Role.MANIPULATED),
+    (Label("bowl", "white"), "white_bowl", Role.SUPPORT),
+    (Label("plate", "white"), "plate", Role.SUPPORT),
+    (Label("tray", "grey"), "tray", Role.GOAL_REGION),
+    (Label("stove", "black"), "stove", Role.OBSTACLE),
+    (Label("Coffee Can", "dark green"), "dark_green_coffee_can", Role.OBSTACLE),
+])
+def test_names_and_roles_follow_from_the_label_words_alone(label, name, role):
+    lab = MaskLabel.from_label(label)
+    assert (lab.name, lab.role, lab.geometry) == (name, role, None)
+    assert entity_name(label) == name
+
+
+def test_circle_fit_recovers_a_circle_and_rejects_a_line():
+    a = np.linspace(0, 2 * math.pi, 30, endpoint=False)
+    c, r = fit_circle(np.stack([0.3 + 0.07 * np.cos(a), -0.1 + 0.07 * np.sin(a)], 1))
+    np.testing.assert_allclose(c, (0.3, -0.1), atol=1e-12)
+    assert r == pytest.approx(0.07)
+    with pytest.raises(PerceptionError, match="at least 3"):
+        fit_circle(np.zeros((2, 2)))
+
+
+def test_a_box_of_unknown_size_is_measured_from_its_top_face():
+    pose, g = estimate_pose(_box_top((0.1, 0.3, 0.03), (0.06, 0.03, 0.03), 0.4), None,
+                            shape="box")
+    assert g.shape == "box" and g.size == pytest.approx((0.06, 0.03, 0.03), abs=1e-3)
+    assert abs(wrap_yaw(pose.yaw - 0.4, math.pi)) < math.radians(2)
+    np.testing.assert_allclose(pose.position, (0.1, 0.3, 0.03), atol=1e-3)
+    pose, g = estimate_pose(_box_top((0.1, 0.3, 0.06), (0.02, 0.02, 0.02), 0.2), None,
+                            shape="cube")  # a cube on a cube: its height is its edge
+    assert g.size == pytest.approx((0.02, 0.02, 0.02), abs=1e-3)
+    assert pose.position[2] == pytest.approx(0.06, abs=1e-3)
+    with pytest.raises(PerceptionError, match="shape must be"):
+        estimate_pose(np.zeros((10, 3)), None, shape="sphere")
+
+
+class _Generator:
+    """A mask generator over a synthetic frame: the table, the cube, a sliver."""
+
+    def __init__(self, frame):
+        self.frame = frame
+
+    def generate(self, image):
+        assert image is self.frame.rgb
+        cube = self.frame.segmentation == 0
+        sliver = np.zeros(cube.shape, bool)
+        sliver[0, :3] = True
+        return [{"segmentation": ~cube, "predicted_iou": 0.99},  # the table: too low
+                {"segmentation": cube, "predicted_iou": 0.95},
+                {"segmentation": sliver, "predicted_iou": 0.9}]
+
+
+def test_a_mask_generator_segmenter_keeps_objects_on_the_table():
+    frame = _synthetic_frame()
+    seg = MaskGeneratorSegmenter(_Generator(frame), max_fraction=0.9)
+    masks = seg.segment(frame)
+    assert len(masks) == 1 and np.array_equal(masks[0].mask, frame.segmentation == 0)
+    with pytest.raises(PerceptionError, match="generate"):
+        MaskGeneratorSegmenter(object())

@@ -10,8 +10,8 @@ import pytest
 from stepstl.perception import (
     REFERENCE_COLORS,
     backproject_pixel,
+    LabelChannelLabeler,
     SegmentationChannelSegmenter,
-    TableLabeler,
     color_name,
     detect,
     pose_errors,
@@ -40,7 +40,11 @@ def test_tabletop_poses_within_one_centimetre(tabletop, seed):
     assert max(errors.values()) < 0.01, errors
     for ent in seen.entities:
         t = truth.get(ent.name)
-        assert ent.role is t.role and ent.label == t.label and ent.geometry == t.geometry
+        # names and roles from the label's words; sizes measured from the points
+        assert ent.role is t.role and ent.label == t.label
+        assert ent.geometry.shape == t.geometry.shape
+        assert ent.geometry.radius == pytest.approx(t.geometry.radius, abs=0.003), ent.name
+        assert ent.geometry.height == pytest.approx(t.geometry.height, abs=0.002), ent.name
         if ent.label.category == "cube":
             assert abs(wrap_yaw(ent.pose.yaw - t.pose.yaw, math.pi / 2)) < math.radians(6)
         if ent.label.category == "mug":  # the handle gives the yaw
@@ -110,7 +114,7 @@ def test_mask_colours_are_named_from_rgb():
 def test_the_arm_occludes_and_the_labeler_drops_it(tabletop):
     tabletop.reset(seed=0)
     frame = tabletop.camera_frame("front", (128, 96))
-    dets = detect(frame, SegmentationChannelSegmenter(), TableLabeler(tabletop.mask_labels()))
+    dets = detect(frame, SegmentationChannelSegmenter(), LabelChannelLabeler(tabletop.label_texts()))
     assert all(d.label.name in tabletop.index.object_names for d in dets)
     assert (frame.segmentation == -2).any()  # the robot is in view but is not an entity
 
@@ -123,3 +127,31 @@ def test_regression_tray_rim_breaking_up_at_low_resolution(tabletop):
     truth = tabletop.observe()
     assert pose_errors(seen, truth)["tray"] < 0.01
     assert abs(wrap_yaw(seen.get("tray").pose.yaw - truth.get("tray").pose.yaw, math.pi)) < 0.1
+
+
+def test_sizes_come_from_the_points_not_from_the_model():
+    # A scenario with non-default sizes: a perceived size that matched the kind's default
+    # instead would mean the labeler copied a table, not measured.
+    scenario = scenario_from_dict({"name": "sizes", "objects": [
+        {"name": "red_cube", "kind": "cube", "color": "red", "size": [0.03],
+         "position": [-0.1, 0.3]},
+        {"name": "white_bowl", "kind": "bowl", "color": "white", "size": [0.05, 0.02],
+         "position": [0.12, 0.35]}]})
+    env = make_env(scenario)
+    env.reset(seed=0)
+    seen = env.perceive("front", (320, 240))
+    env.close()
+    assert seen.get("red_cube").geometry.size == pytest.approx((0.03, 0.03, 0.03), abs=1.5e-3)
+    assert seen.get("white_bowl").geometry.radius == pytest.approx(0.05, abs=2.5e-3)
+    assert seen.get("white_bowl").geometry.height == pytest.approx(0.04, abs=2e-3)
+
+
+def test_regression_a_chest_does_not_stand_on_the_cube_inside_it():
+    # The chest's centre lies over the cube in it; taking the cube's top as the chest's
+    # support halved the chest's height.
+    env = make_env("chest_obstacle")
+    env.reset(seed=0)
+    seen, truth = env.perceive("front", (320, 240)), env.observe()
+    env.close()
+    assert seen.get("chest").geometry.height == pytest.approx(truth.get("chest").geometry.height,
+                                                              abs=2e-3)

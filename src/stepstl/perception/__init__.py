@@ -2,26 +2,39 @@
 
 numpy only; the segmenter and the labeler are plug-in interfaces (:class:`Segmenter`,
 :class:`Labeler`). In simulation ``stepstl.sim`` provides frames with a segmentation channel
-and a labeler built from the model's names.
+and a label channel (category and colour words); names and roles follow from the words
+(:mod:`stepstl.perception.labels`), poses and sizes from the back-projected points.
 """
 
 from stepstl.perception.camera import RGBDFrame, backproject, backproject_pixel, project
-from stepstl.perception.estimate import EstimatorConfig, estimate_pose, wrap_yaw
+from stepstl.perception.estimate import EstimatorConfig, estimate_pose, fit_circle, wrap_yaw
 from stepstl.perception.interfaces import (
     REFERENCE_COLORS,
     InstanceMask,
+    LabelChannelLabeler,
     Labeler,
+    MaskGenerator,
+    MaskGeneratorSegmenter,
     MaskLabel,
     SegmentationChannelSegmenter,
     Segmenter,
     TableLabeler,
     color_name,
 )
-from stepstl.perception.pipeline import Detection, detect, perceive, pose_errors
+from stepstl.perception.labels import category_role, category_shape, entity_name
+from stepstl.perception.pipeline import (
+    Detection,
+    detect,
+    occluded_fraction,
+    perceive,
+    pose_errors,
+)
 
 __all__ = [
-    "REFERENCE_COLORS", "Detection", "EstimatorConfig", "InstanceMask", "Labeler", "MaskLabel",
-    "RGBDFrame", "SegmentationChannelSegmenter", "Segmenter", "TableLabeler", "backproject",
-    "backproject_pixel", "color_name", "detect", "estimate_pose", "perceive", "pose_errors",
-    "project", "wrap_yaw",
+    "REFERENCE_COLORS", "Detection", "EstimatorConfig", "InstanceMask", "LabelChannelLabeler",
+    "Labeler", "MaskGenerator", "MaskGeneratorSegmenter", "MaskLabel", "RGBDFrame",
+    "SegmentationChannelSegmenter", "Segmenter", "TableLabeler", "backproject",
+    "backproject_pixel", "category_role", "category_shape", "color_name", "detect",
+    "entity_name", "estimate_pose", "fit_circle", "occluded_fraction", "perceive",
+    "pose_errors", "project", "wrap_yaw",
 ]

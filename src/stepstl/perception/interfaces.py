@@ -1,9 +1,19 @@
 """Plug-in interfaces of the perception pipeline, and the implementations that need no model.
 
-A *segmenter* turns a frame into instance masks (Segment-Anything on the real robot; the
-simulator's segmentation channel in simulation). A *labeler* names each mask: a canonical
-entity name, a :class:`stepstl.world.Label`, a role and optionally the known geometry of
-that kind of object (a VLM on the real robot; the model's names in simulation).
+A *segmenter* turns a frame into instance masks: :class:`SegmentationChannelSegmenter` reads
+the simulator's segmentation channel; :class:`MaskGeneratorSegmenter` wraps any
+Segment-Anything-style automatic mask generator (``generate(rgb) -> [{"segmentation": (H, W)
+bool, "predicted_iou": float, ...}]``, the format of ``segment_anything``'s
+``SamAutomaticMaskGenerator``) for a real camera.
+
+A *labeler* says what a mask shows, as words: a :class:`stepstl.world.Label` (category and
+colour). :meth:`MaskLabel.from_label` derives the entity name and role from those words alone
+(:mod:`stepstl.perception.labels`); the pose and the sizes always come from the back-projected
+points. Labelers: :class:`LabelChannelLabeler` (the simulator's per-instance label text),
+:class:`stepstl.perception.heuristic.HeuristicLabeler` (colour and shape measured on the image
+and the points) and :class:`stepstl.perception.vlm.VLMLabeler` (a vision-language model behind
+the OpenAI-compatible client). :class:`TableLabeler` looks labels up by instance id, with an
+optional known geometry per entry, for tests and for callers that know their objects' sizes.
 """
 
 from __future__ import annotations
@@ -16,6 +26,7 @@ import numpy as np
 
 from stepstl.errors import PerceptionError
 from stepstl.perception.camera import RGBDFrame
+from stepstl.perception.labels import category_role, category_shape, entity_name
 from stepstl.world import Geometry, Label, Role
 
 
@@ -54,14 +65,28 @@ class MaskLabel:
         name: canonical entity name (``red_cube``).
         label: category, colour and size words.
         role: typed role of the entity.
-        geometry: the known shape and size of that kind of object, or ``None`` to have the
-            pipeline estimate a cylinder from the points.
+        geometry: the known shape and size of that kind of object, or ``None`` (the usual
+            case) to have the pipeline estimate one from the points.
+        shape: the geometry class fitted when ``geometry`` is None (``box``, ``cylinder``,
+            ``disc``); None derives it from the category.
     """
 
     name: str
     label: Label
     role: Role
     geometry: Geometry | None = None
+    shape: str | None = None
+
+    @classmethod
+    def from_label(cls, label: Label) -> MaskLabel:
+        """Name, role and shape class from the label's words alone (no known geometry)."""
+        return cls(name=entity_name(label), label=label, role=category_role(label),
+                   shape=category_shape(label))
+
+    @property
+    def fit_shape(self) -> str:
+        """The geometry class the estimator fits (``shape``, else from the category)."""
+        return self.shape or category_shape(self.label)
 
 
 @runtime_checkable
@@ -112,6 +137,104 @@ class SegmentationChannelSegmenter:
             if np.count_nonzero(m) >= self.min_pixels:
                 out.append(InstanceMask(mask=m, instance_id=int(i)))
         return out
+
+
+@runtime_checkable
+class MaskGenerator(Protocol):
+    """A Segment-Anything-style automatic mask generator (e.g. ``SamAutomaticMaskGenerator``).
+
+    ``generate(rgb)`` takes an (H, W, 3) uint8 image and returns one dict per mask with at
+    least ``"segmentation"`` (an (H, W) boolean array); ``"predicted_iou"`` or
+    ``"stability_score"`` are read as the score when present.
+    """
+
+    def generate(self, image: np.ndarray) -> list[dict]:
+        """Masks found in ``image``."""
+        ...
+
+
+class MaskGeneratorSegmenter:
+    """:class:`Segmenter` over a :class:`MaskGenerator` for a real camera.
+
+    Automatic mask generators also return the table, shadows and parts of objects; this keeps
+    the masks that look like objects on the table: at least ``min_pixels`` pixels, at most
+    ``max_fraction`` of the image, with a score of at least ``min_score``, and with most of
+    their valid depth points at least ``min_height`` above the table (which drops the table
+    and its texture). Overlapping masks are resolved largest-first by score: a pixel belongs
+    to the first kept mask that claims it.
+
+    Args:
+        generator: the mask generator.
+        table_height: z of the table top (m).
+        min_pixels: smallest mask kept.
+        max_fraction: largest mask kept, as a fraction of the image.
+        min_score: lowest score kept.
+        min_height: points lower than this above the table are the table (m).
+    """
+
+    def __init__(self, generator: MaskGenerator, *, table_height: float = 0.0,
+                 min_pixels: int = 12, max_fraction: float = 0.25, min_score: float = 0.0,
+                 min_height: float = 0.003) -> None:
+        if not callable(getattr(generator, "generate", None)):
+            raise PerceptionError(f"the mask generator must have generate(rgb) -> list of "
+                                  f"dicts, got {type(generator).__name__}")
+        self.generator = generator
+        self.table_height = float(table_height)
+        self.min_pixels = int(min_pixels)
+        self.max_fraction = float(max_fraction)
+        self.min_score = float(min_score)
+        self.min_height = float(min_height)
+
+    def segment(self, frame: RGBDFrame) -> list[InstanceMask]:
+        """The generator's masks that are objects on the table, disjoint, ids 0, 1, ..."""
+        from stepstl.perception.camera import backproject
+
+        raw = self.generator.generate(frame.rgb)
+        cands = []
+        for i, item in enumerate(raw):
+            if not isinstance(item, dict) or "segmentation" not in item:
+                raise PerceptionError(f"mask generator output {i} is not a dict with a "
+                                      f"'segmentation' array; got {type(item).__name__}")
+            m = np.asarray(item["segmentation"], dtype=bool)
+            if m.shape != frame.shape:
+                raise PerceptionError(f"mask generator output {i} has shape {m.shape}, the "
+                                      f"frame {frame.shape}")
+            score = float(item.get("predicted_iou", item.get("stability_score", 1.0)))
+            cands.append((score, int(m.sum()), m))
+        cands.sort(key=lambda c: (-c[0], -c[1]))
+        taken = np.zeros(frame.shape, bool)
+        out: list[InstanceMask] = []
+        limit = self.max_fraction * frame.shape[0] * frame.shape[1]
+        for score, n, m in cands:
+            m = m & ~taken
+            n = int(m.sum())
+            if score < self.min_score or n < self.min_pixels or n > limit:
+                continue
+            pts = backproject(frame, m)
+            if len(pts) == 0 or np.median(pts[:, 2]) < self.table_height + self.min_height:
+                continue
+            taken |= m
+            out.append(InstanceMask(mask=m, instance_id=len(out), score=min(max(score, 0.0), 1.0)))
+        return out
+
+
+class LabelChannelLabeler:
+    """Label text looked up by instance id: the simulator's per-object category and colour.
+
+    Only the words are looked up; name and role follow from them
+    (:meth:`MaskLabel.from_label`) and the geometry from the points.
+
+    Args:
+        labels: ``{instance_id: Label}``; ids not in it (the robot, the table) are dropped.
+    """
+
+    def __init__(self, labels: Mapping[int, Label]) -> None:
+        self.labels = {int(k): v for k, v in labels.items()}
+
+    def label(self, frame: RGBDFrame, instance: InstanceMask) -> MaskLabel | None:
+        """The :class:`MaskLabel` of the instance's label text, or ``None``."""
+        lab = self.labels.get(instance.instance_id)
+        return None if lab is None else MaskLabel.from_label(lab)
 
 
 class TableLabeler:

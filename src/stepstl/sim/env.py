@@ -467,18 +467,31 @@ class TabletopEnv(gym.Env):
                          intrinsics=r.intrinsics(camera), extrinsics=r.extrinsics(d, camera),
                          segmentation=r.segmentation(d, camera), camera=camera)
 
-    def perceive(self, camera: str = "top", size: tuple[int, int] | None = (256, 256)):
+    def label_texts(self) -> dict[int, Any]:
+        """``{object index: Label(kind, colour)}``: the simulator's label channel (words only).
+
+        This is what a perfect labeler would say about each segmentation id; the pipeline
+        derives names and roles from these words and the geometry from the points
+        (:class:`stepstl.perception.LabelChannelLabeler`).
+        """
+        from stepstl.world import Label
+
+        return {i: Label(o.kind, o.color) for i, o in enumerate(self.scenario.objects)}
+
+    def perceive(self, camera: str = "top", size: tuple[int, int] | None = (256, 256),
+                 labeler: Any = None, segmenter: Any = None):
         """A :class:`stepstl.world.Scene` from rendered RGB-D + segmentation (not ground truth).
 
-        Runs the real perception pipeline (:func:`stepstl.perception.perceive`) on a frame from
-        ``camera`` with the segmentation channel as segmenter and the model's names as labeler.
-        Objects the camera does not see are missing from the scene.
+        Runs the perception pipeline (:func:`stepstl.perception.perceive`) on a frame from
+        ``camera``: the segmentation channel is the segmenter and the label channel (kind and
+        colour words, :meth:`label_texts`) the labeler, unless others are given. Poses and
+        sizes come from the back-projected points; objects the camera does not see are missing.
         """
-        from stepstl.perception import SegmentationChannelSegmenter, TableLabeler, perceive
+        from stepstl.perception import LabelChannelLabeler, SegmentationChannelSegmenter, perceive
 
         frame = self.camera_frame(camera, size)
-        return perceive(frame, SegmentationChannelSegmenter(), TableLabeler(self.mask_labels()),
-                        self.platform())
+        return perceive(frame, segmenter or SegmentationChannelSegmenter(),
+                        labeler or LabelChannelLabeler(self.label_texts()), self.platform())
 
     # ---------------------------------------------------------------------------- rendering
     def renderer(self, size: tuple[int, int] | None = None,
