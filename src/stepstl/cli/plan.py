@@ -27,7 +27,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from stepstl.cli.run import _fresh_dir, add_run_options, execute
+from stepstl.cli.run import (
+    _fresh_dir,
+    add_perception_options,
+    add_run_options,
+    execute,
+    perceived,
+    perception_line,
+)
+
+#: Size of the camera image sent to a VLM planner, (width, height).
+IMAGE_SIZE = (640, 480)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -37,8 +47,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Turn an instruction into a task spec with System 2, validate it and print "
                     "the compiled STL formulas, without executing.")
     p.add_argument("instruction", help="the instruction, in quotes")
-    p.add_argument("--scene", help="scene YAML/JSON file, or 'tabletop' (default: the built-in "
+    p.add_argument("--scene", help="a simulator scenario (built-in name such as tabletop, or a "
+                                   "scenario YAML), perceived after reset with --seed; or a scene "
+                                   "YAML/JSON file, used as is (default: the built-in static "
                                    "tabletop scene)")
+    p.add_argument("--seed", type=int, default=0, help="reset seed of a simulator --scene (0)")
+    add_perception_options(p)
     _planner_options(p)
     p.add_argument("--json", action="store_true",
                    help="print one JSON object: spec, issues, formulas")
@@ -71,6 +85,12 @@ def _planner_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", help="record/replay cache folder for LLM calls")
     p.add_argument("--cache-mode", choices=("auto", "record", "replay", "off"), default="auto",
                    help="how --cache is used (auto: reuse hits, record misses)")
+    p.add_argument("--llm-check", action="store_true",
+                   help="also ask the LLM (--model/--base-url, with any --planner) whether each "
+                        "compiled clause says what its words say; prints its findings")
+    p.add_argument("--strict", action="store_true",
+                   help="with --llm-check: findings (or a failed check) stop with exit code 1 "
+                        "instead of being reported only")
 
 
 def _make_planner(args: argparse.Namespace) -> Any:
@@ -78,6 +98,10 @@ def _make_planner(args: argparse.Namespace) -> Any:
 
     if args.planner == "rules":
         return make_planner("rules")
+    return make_planner("llm", **_llm_options(args))
+
+
+def _llm_options(args: argparse.Namespace) -> dict[str, Any]:
     options: dict[str, Any] = {}
     if args.model:
         options["model"] = args.model
@@ -87,15 +111,80 @@ def _make_planner(args: argparse.Namespace) -> Any:
         from stepstl.planner.llm import ChatCache
 
         options["cache"] = ChatCache(args.cache, args.cache_mode)
-    return make_planner("llm", **options)
+    return options
 
 
-def _scene(name: str | None) -> Any:
+def _llm_check(args: argparse.Namespace, planner: Any, plan: Any, scene: Any,
+               findings: list[Any] | None = None) -> bool:
+    """Run ``--llm-check`` on ``plan`` and print its findings; False when ``--strict`` stops.
+
+    The findings are also appended to ``findings`` when given (for ``--json``).
+    """
+    if not args.llm_check:
+        return True
+    from stepstl.errors import LLMError
+    from stepstl.planner.llm import LLMPlanner, llm_consistency_check
+    from stepstl.spec import format_issues
+
+    try:
+        reviewer = planner if isinstance(planner, LLMPlanner) else LLMPlanner(**_llm_options(args))
+        found = llm_consistency_check(reviewer)(plan, scene)
+    except LLMError as exc:
+        print(f"llm check: not run: {exc}", file=sys.stderr)
+        return not args.strict
+    if findings is not None:
+        findings.extend(found)
+    print(f"llm check: {format_issues(found) if found else 'no findings'}")
+    if found and args.strict:
+        print("llm check: --strict: stopping on its findings", file=sys.stderr)
+        return False
+    return True
+
+
+def _scene(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
+    """``(scene, env or None, perception info)`` for ``plan``'s ``--scene``."""
+    from stepstl.errors import ScenarioError, SceneError
     from stepstl.world import Scene, tabletop_scene
 
-    if name is None or name == "tabletop":
-        return tabletop_scene()
-    return Scene.load(name)
+    name = args.scene
+    if name is None:
+        return tabletop_scene(), None, {"mode": "static", "scene": "tabletop"}
+    from stepstl.sim.scenario import builtin_scenarios
+
+    if name not in builtin_scenarios():
+        try:
+            return Scene.load(name), None, {"mode": "file", "scene": name}
+        except SceneError as scene_error:
+            from stepstl.sim.scenario import load_scenario
+
+            try:
+                load_scenario(name)
+            except ScenarioError:
+                raise scene_error from None
+    from stepstl.sim import make_env
+
+    env = make_env(name, control="velocity")
+    env.reset(seed=args.seed)
+    loop_env, scene, info = perceived(env, args)
+    return scene, loop_env, info
+
+
+def _camera_image(env: Any, args: argparse.Namespace) -> Any:
+    """``() -> (H, W, 3) uint8`` rendering ``--camera`` now, for a VLM planner; else None."""
+    if env is None or args.planner != "llm":
+        return None
+    camera = args.camera
+
+    def image() -> Any:
+        return env.camera_frame(camera, IMAGE_SIZE).rgb
+
+    return image
+
+
+def _image(env: Any, args: argparse.Namespace) -> Any:
+    """The current ``--camera`` image for a VLM planner (None for the rules planner)."""
+    source = _camera_image(env, args)
+    return None if source is None else source()
 
 
 def _plan(args: argparse.Namespace) -> int:
@@ -104,31 +193,49 @@ def _plan(args: argparse.Namespace) -> int:
     from stepstl.planner import PlanRequest
     from stepstl.spec import format_issues, validate
 
-    scene = _scene(args.scene)
-    request = PlanRequest(args.instruction, scene)
+    scene, env, info = _scene(args)
     try:
-        spec = _make_planner(args).plan(request)
-    except PlannerError as exc:
-        if args.json:
-            print(json.dumps({"ok": False, "error": str(exc)}, indent=2))
-            return 2
-        raise
+        request = PlanRequest(args.instruction, scene, image=_image(env, args))
+        planner = _make_planner(args)
+        try:
+            spec = planner.plan(request)
+        except PlannerError as exc:
+            if args.json:
+                print(json.dumps({"ok": False, "error": str(exc), "perception": info}, indent=2))
+                return 2
+            raise
+    finally:
+        if env is not None:
+            env.close()
     issues = validate(spec, request.catalog, scene)
     plan = None if issues else compile_plan(spec, request.catalog, scene)
     if plan is not None:
         issues = check_consistency(plan, scene)
+    checked, findings = True, []
+    if plan is not None and args.llm_check:
+        if args.json:  # keep stdout one JSON object: the printed findings go to stderr
+            import contextlib
+
+            with contextlib.redirect_stdout(sys.stderr):
+                checked = _llm_check(args, planner, plan, scene, findings)
+        else:
+            checked = _llm_check(args, planner, plan, scene, findings)
     if args.json:
         print(json.dumps({
             "ok": not issues, "spec": spec.model_dump(mode="json"),
             "issues": [i.to_dict() for i in issues],
             "formulas": [] if plan is None else [str(s.formula) for s in plan.subtasks],
+            "perception": info,
+            **({"llm_check": [i.to_dict() for i in findings]} if args.llm_check else {}),
         }, indent=2))
-        return 1 if issues else 0
+        return 1 if issues or not checked else 0
+    if env is not None:
+        print(perception_line(info))
     print(spec.to_json())
     print(f"validation: {format_issues(issues)}")
     if plan is not None:
         _print_formulas(plan)
-    return 1 if issues else 0
+    return 1 if issues or not checked else 0
 
 
 def _print_formulas(plan: Any) -> None:
@@ -164,20 +271,23 @@ def _run(args: argparse.Namespace) -> int:
     env = make_env(args.scene, control="velocity")
     try:
         env.reset(seed=args.seed)
-        scene = env.observe()
-        request = PlanRequest(args.instruction, scene)
+        loop_env, scene, info = perceived(env, args)
+        request = PlanRequest(args.instruction, scene, image=_image(loop_env, args))
         spec = planner.plan(request)
         plan = compile_plan(spec, request.catalog, scene)
         issues = check_consistency(plan, scene)
         print(f"instruction: {args.instruction}")
         print(f"planner: {planner.name}")
+        print(perception_line(info))
         _print_formulas(plan)
         if issues:
             print(f"consistency: {format_issues(issues)}", file=sys.stderr)
+        if not _llm_check(args, planner, plan, scene):
+            return 1
         _fresh_dir(out, args.force)
         (out / "spec.json").write_text(spec.to_json() + "\n", encoding="utf-8")
-        replanner = Replanner(planner, request, spec)
-        episode = execute(plan, env, scene, out, args, recall=replanner)
+        replanner = Replanner(planner, request, spec, image=_camera_image(loop_env, args))
+        episode = execute(plan, loop_env, scene, out, args, recall=replanner, perception=info)
         if replanner.attempts:
             (out / "replans.json").write_text(
                 json.dumps([a.to_dict() for a in replanner.attempts], indent=2) + "\n",

@@ -1,10 +1,15 @@
 """``stepstl run-spec``: execute a hand-written task spec in simulation and write a run report.
 
-The spec is compiled against the live scene of the simulator scenario given by ``--scene``
-(a built-in scenario name such as ``tabletop`` or a scenario YAML path) after the environment
-is reset with ``--seed``; entity names in the spec must be the scenario's. The report folder
-gets ``history.jsonl``, ``trajectory.png``, ``robustness.png``, ``video.mp4`` (front camera,
-unless ``--no-video``) and ``index.html`` linking them.
+The spec is compiled against the scene of the simulator scenario given by ``--scene`` (a
+built-in scenario name such as ``tabletop`` or a scenario YAML path) after the environment is
+reset with ``--seed``; entity names in the spec must be the scenario's. By default that scene
+is *perceived* (``--perception camera``): rendered RGB-D, the segmentation channel and the
+label channel through :mod:`stepstl.perception`, from ``--camera`` (front), re-perceived every
+``--perception-every`` steps during execution (:class:`stepstl.perception.PerceivedEnv`);
+``--perception truth`` plans and re-binds on the simulator's ground-truth poses instead. The
+report folder gets ``history.jsonl``, ``perception.json`` (mode, camera, rate and every
+update with its errors against ground truth), ``trajectory.png``, ``robustness.png``,
+``video.mp4`` (front camera, unless ``--no-video``) and ``index.html`` linking them.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from typing import Any
 
 HISTORY_JSONL = "history.jsonl"
 VIDEO_MP4 = "video.mp4"
+PERCEPTION_JSON = "perception.json"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -41,6 +47,64 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="step budget of each subtask before a timeout (600)")
     p.add_argument("--no-video", action="store_true", help="do not render the front camera")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_perception_options(p)
+
+
+def add_perception_options(p: argparse.ArgumentParser) -> None:
+    """``--perception``, ``--camera`` and ``--perception-every`` (simulated scenes)."""
+    p.add_argument("--perception", choices=("camera", "truth"), default="camera",
+                   help="where the scene comes from: rendered RGB-D through the perception "
+                        "pipeline (camera, default) or the simulator's ground truth (truth)")
+    p.add_argument("--camera", choices=("front", "top", "wrist"), default="front",
+                   help="camera perceived from and sent to a VLM planner (front)")
+    p.add_argument("--perception-every", type=int, default=10, metavar="N",
+                   help="control steps between perception updates while executing (10)")
+
+
+def perceived(env: Any, args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any]]:
+    """``(loop_env, scene, info)`` for an environment already reset, per ``--perception``.
+
+    With ``camera`` the loop gets a :class:`~stepstl.perception.PerceivedEnv` and the scene is
+    its first perceived scene; with ``truth`` the environment itself and its ground truth.
+    ``info`` describes the choice for the report and the spec output.
+    """
+    from stepstl.errors import PerceptionError
+
+    mode = getattr(args, "perception", "truth")
+    camera = getattr(args, "camera", "front")
+    if mode == "truth":
+        return env, env.observe(), {"mode": "truth"}
+    from stepstl.perception import PerceivedEnv, PerceptionConfig, pose_errors
+
+    every = getattr(args, "perception_every", 10)
+    if every < 1:
+        raise PerceptionError(f"--perception-every must be >= 1 step, got {every}")
+    penv = PerceivedEnv(env, PerceptionConfig(camera=camera, every=every))
+    penv.start()
+    scene = penv.observe()
+    truth = env.observe()
+    missing = [n for n in truth.names if n not in scene]
+    errors = pose_errors(scene, truth)
+    size = list(penv.perception_config.image_size)
+    info = {"mode": "camera", "camera": camera, "image_size": size,
+            "every": every, "entities": list(scene.names), "not_seen": missing,
+            "initial_errors_m": {k: round(v, 5) for k, v in errors.items()},
+            "initial_truth": {e.name: list(e.pose.position) for e in truth.entities}}
+    return penv, scene, info
+
+
+def perception_line(info: dict[str, Any]) -> str:
+    """One line saying where the scene came from."""
+    if info.get("mode") != "camera":
+        return "perception: truth (simulator ground truth)"
+    errs = info.get("initial_errors_m") or {}
+    worst = max(errs.values()) if errs else float("nan")
+    text = (f"perception: camera {info['camera']} {info['image_size'][0]}x{info['image_size'][1]}"
+            f", every {info['every']} steps; {len(info['entities'])} entities, largest "
+            f"position error {worst * 1000:.1f} mm")
+    if info.get("not_seen"):
+        text += f"; not seen: {', '.join(info['not_seen'])}"
+    return text
 
 
 class _Progress:
@@ -89,6 +153,22 @@ class _Filmed:
         return self.env.robot_state()
 
 
+def _write_perception(path: Path, info: dict[str, Any], env: Any) -> None:
+    import json
+    import statistics
+
+    data = dict(info)
+    updates = [u.to_dict() for u in getattr(env, "updates", ())]
+    if updates:
+        errs = [e for u in updates for e in u["errors"].values()]
+        data["errors_m"] = {"median": round(statistics.median(errs), 5),
+                            "max": round(max(errs), 5)} if errs else {}
+        data["updates"] = updates
+        truth = env.env.observe()
+        data["final_truth"] = {e.name: list(e.pose.position) for e in truth.entities}
+    path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+
+
 def _fresh_dir(out: Path, force: bool) -> None:
     from stepstl.errors import OutputExistsError
 
@@ -102,13 +182,15 @@ def _fresh_dir(out: Path, force: bool) -> None:
 
 
 def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace,
-            recall: Any = None) -> Any:
+            recall: Any = None, perception: dict[str, Any] | None = None) -> Any:
     """Run ``plan`` in ``env`` (already reset) with MPC and the monitor, and write the report.
 
     ``args`` supplies ``force``, ``seed``, ``max_steps``, ``no_video``, ``quiet`` (and
     optionally ``max_recalls``); ``recall``
-    is the recall handler (a :class:`stepstl.runtime.Replanner` for ``stepstl run``). Prints the
-    outcome per subtask and the files written; returns the episode.
+    is the recall handler (a :class:`stepstl.runtime.Replanner` for ``stepstl run``);
+    ``perception`` is the info of :func:`perceived`, written with the updates of a
+    :class:`~stepstl.perception.PerceivedEnv` into ``perception.json``. Prints the outcome per
+    subtask and the files written; returns the episode.
     """
     from stepstl.errors import require_package
     from stepstl.runtime import MpcExecutor, RunConfig, read_history, run
@@ -152,6 +234,8 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
                 print(f"    {r['path']}: {r['old']} -> {r['new']} ({r['reason']})")
     if episode.feedback is not None:
         print(f"  feedback: {episode.feedback.text()}")
+    if perception is not None:
+        _write_perception(out / PERCEPTION_JSON, perception, env)
     for p in sorted(out.iterdir()):
         print(f"  {p.name}")
     return episode
@@ -175,9 +259,10 @@ def _run_spec(args: argparse.Namespace) -> int:
     env = make_env(args.scene, control="velocity")
     try:
         env.reset(seed=args.seed)
-        scene = env.observe()
+        loop_env, scene, info = perceived(env, args)
+        print(perception_line(info))
         plan = compile_plan(text, default_catalog(), scene)
-        episode = execute(plan, env, scene, out, args)
+        episode = execute(plan, loop_env, scene, out, args, perception=info)
     finally:
         env.close()
     return 0 if episode.succeeded else 1

@@ -22,6 +22,12 @@ from stepstl.perception.interfaces import (
     color_name,
 )
 from stepstl.perception.labels import category_role, category_shape, entity_name
+from stepstl.perception.tracking import (
+    PERCEPTION_MODES,
+    PerceivedEnv,
+    PerceptionConfig,
+    PerceptionUpdate,
+)
 from stepstl.perception.pipeline import (
     Detection,
     detect,
@@ -31,6 +37,7 @@ from stepstl.perception.pipeline import (
 )
 
 __all__ = [
+    "PERCEPTION_MODES", "PerceivedEnv", "PerceptionConfig", "PerceptionUpdate",
     "REFERENCE_COLORS", "Detection", "EstimatorConfig", "InstanceMask", "LabelChannelLabeler",
     "Labeler", "MaskGenerator", "MaskGeneratorSegmenter", "MaskLabel", "RGBDFrame",
     "SegmentationChannelSegmenter", "Segmenter", "TableLabeler", "backproject",

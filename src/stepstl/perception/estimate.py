@@ -2,7 +2,8 @@
 
 The estimator works on the visible top surface, which a camera above the table always sees:
 
-1. ``z_top`` is a high percentile of the points' heights (robust to a few stray pixels);
+1. ``z_top`` is the median height of the points near a high percentile of the points'
+   heights (robust to a few stray pixels and to depth noise);
 2. the *top-surface points* are those within ``top_band`` of ``z_top`` - the top face of a
    cube, the rim of a mug or bowl, the face of a plate;
 3. the centre in the table plane is the middle of their extent along the object's axes (a
@@ -93,6 +94,15 @@ def wrap_yaw(yaw: float, period: float = 2 * math.pi) -> float:
     return (yaw + period / 2) % period - period / 2
 
 
+def top_height(points: np.ndarray, config: EstimatorConfig | None = None) -> float:
+    """Height of the top surface: the median of the points within ``top_band`` below the
+    ``top_percentile`` height (the percentile alone rides up with depth noise)."""
+    cfg = config or EstimatorConfig()
+    z = np.asarray(points, float)[:, 2]
+    hi = float(np.percentile(z, cfg.top_percentile))
+    return float(np.median(z[z >= hi - cfg.top_band]))
+
+
 def fit_circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     """Least-squares (Kasa) circle through points, shape (N, 2): ``(centre (2,), radius)``.
 
@@ -179,7 +189,7 @@ def estimate_pose(points: np.ndarray, geometry: Geometry | None, table_height: f
     if geometry is None and shape not in ("cube", "box", "cylinder", "disc"):
         raise PerceptionError(f"shape must be 'cube', 'box', 'cylinder' or 'disc', got "
                               f"{shape!r}")
-    z_top = float(np.percentile(p[:, 2], cfg.top_percentile))
+    z_top = top_height(p, cfg)
     top = p[p[:, 2] >= z_top - cfg.top_band]
     centre_xy = 0.5 * (top[:, :2].min(axis=0) + top[:, :2].max(axis=0))
     yaw = 0.0

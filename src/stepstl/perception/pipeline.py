@@ -22,7 +22,7 @@ import numpy as np
 
 from stepstl.errors import PerceptionError
 from stepstl.perception.camera import RGBDFrame, backproject
-from stepstl.perception.estimate import EstimatorConfig, estimate_pose
+from stepstl.perception.estimate import EstimatorConfig, estimate_pose, top_height
 from stepstl.perception.interfaces import Labeler, MaskLabel, Segmenter
 from stepstl.world import Entity, Geometry, Platform, Pose, Scene
 
@@ -124,7 +124,7 @@ def detect(frame: RGBDFrame, segmenter: Segmenter, labeler: Labeler, *,
         pixel = float(np.median(z[np.isfinite(z) & (z > 0)])) / fx
         pose, geom = estimate_pose(pts, lab.geometry, table_height, cfg, shape=lab.fit_shape,
                                    pixel=pixel, camera_xy=camera_xy)
-        top = float(np.percentile(pts[:, 2], cfg.top_percentile))
+        top = top_height(pts, cfg)
         det = Detection(label=lab, pose=pose, geometry=geom, pixels=inst.pixels,
                         points=len(pts), centroid_px=inst.centroid(), top=top,
                         surface=_surface(pts, pose, geom, top, cfg.top_band),

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Any
 
 from stepstl.compiler import check_consistency, compile_plan
@@ -64,13 +65,18 @@ class Replanner:
         planner: System 2 (e.g. ``make_planner("rules")``).
         request: the original request (instruction, scene, catalog, image).
         spec: the spec whose plan the loop starts with.
+        image: ``() -> image`` called on every recall for the current camera image sent with
+            the new snapshot (a VLM planner sees the scene as it is now); None keeps the
+            original request's image.
     """
 
-    def __init__(self, planner: Planner, request: PlanRequest, spec: TaskSpec) -> None:
+    def __init__(self, planner: Planner, request: PlanRequest, spec: TaskSpec, *,
+                 image: Callable[[], Any] | None = None) -> None:
         if not isinstance(request, PlanRequest):
             raise PlannerError(f"Replanner needs the original PlanRequest, got {type(request).__name__}")
         self.planner = planner
         self.request = request
+        self.image = image
         self.spec = spec
         self.attempts: list[Attempt] = []
 
@@ -93,7 +99,8 @@ class Replanner:
             history=tuple(r.to_dict() for r in recall.history[-HISTORY_EXCERPT:]),
             attempt=recall.attempt,
         )
-        request = dataclasses.replace(self.request, scene=fb.scene, recall=context)
+        image = self.request.image if self.image is None else self.image()
+        request = dataclasses.replace(self.request, scene=fb.scene, recall=context, image=image)
         try:
             spec = self.planner.plan(request)
             plan = compile_plan(spec, request.catalog, fb.scene)
