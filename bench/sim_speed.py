@@ -1,8 +1,9 @@
-"""Simulation benchmarks: physics speed, render rate, perception error, scripted success rates.
+"""Simulation benchmarks: physics speed, render rate, perception error, MPC step time, scripted
+success rates.
 
 Usage::
 
-    python bench/sim_speed.py                 # speed + perception (about a minute)
+    python bench/sim_speed.py                 # speed, perception, MPC step time (~2 min)
     python bench/sim_speed.py --success 100   # also scripted success rates over 100 seeds
 
 Prints markdown tables (recorded in bench/README.md). Single process, one core. Numbers
@@ -98,6 +99,40 @@ def perception_error(seeds: int = 20) -> list[tuple[str, float, float, float, fl
     return rows
 
 
+REACH_AVOID = {  # tests/runtime/test_sim.py's task: the straight line crosses the stove's keep-out
+    "instruction": "move to the point avoiding the stove",
+    "subtasks": [{"skill": "move_to", "params": {"point": [-0.1, 0.52, 0.15]},
+                  "description": "move to the point",
+                  "constraints": [{"kind": "deadline", "by": 5}]}],
+    "constraints": [{"kind": "avoid", "applies_to": ["stove"], "text": "avoiding the stove"}],
+}
+
+
+def mpc_step_time(runs: int = 3) -> list[float]:
+    """Median MPC ``act`` time (s) per step of the reach-avoid task in the tabletop, per run.
+
+    The target is < 0.2 s per step (it was an assert in tests/runtime/test_sim.py).
+    """
+    import tempfile
+    from pathlib import Path
+
+    from stepstl.compiler import compile_plan
+    from stepstl.runtime import MpcExecutor, RunConfig, run
+    from stepstl.skills import default_catalog
+
+    env = make_env("tabletop", control="velocity")
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(runs):
+            env.reset(seed=0)
+            plan = compile_plan(REACH_AVOID, default_catalog(), env.observe())
+            ep = run(plan, env, {"mpc": MpcExecutor()}, seed=0,
+                     config=RunConfig(history_path=Path(tmp) / f"h{k}.jsonl", max_steps=200))
+            out.append(ep.median_act_time_s)
+    env.close()
+    return out
+
+
 def success_rates(n: int) -> list[tuple[str, int, int, dict[str, int]]]:
     """Scripted task success over seeds 0..n-1, with each controller."""
     rows = []
@@ -131,6 +166,11 @@ def main() -> None:
           "max cube yaw err deg | ms per frame |\n|---|---|---|---|---|---|")
     for name, mean, p95, mx, yaw, ms in perception_error():
         print(f"| {name} | {mean:.2f} | {p95:.2f} | {mx:.2f} | {yaw:.1f} | {ms:.0f} |")
+    times = mpc_step_time()
+    print("\n| MPC act time per step, reach-avoid in the tabletop | median s | target |\n"
+          "|---|---|---|")
+    print(f"| {len(times)} runs (median of the runs' medians) | {np.median(times):.3f} | "
+          f"< 0.2 |")
     if args.success:
         print("\n| scripted task | successes | seeds | failures |\n|---|---|---|---|")
         for task, ok, n, fails in success_rates(args.success):

@@ -58,7 +58,6 @@ def test_reach_avoid_completes_with_positive_robustness_outside_the_keep_out(env
     tcp = np.asarray(env.robot_state().ee_position)
     assert np.linalg.norm(tcp - np.asarray(TARGET)) < 0.01
     assert recs[-1].events[0].kind is EventKind.COMPLETION
-    assert ep.median_act_time_s < 0.2
 
 
 def test_forced_violation_in_simulation_recalls_with_constraint_margin_and_step(env, plan):

@@ -4,6 +4,8 @@ Importing ``stepstl.sim`` is cheap; the submodules (and mujoco) load on first us
 
 - :class:`TabletopEnv`, :class:`EnvConfig`, :func:`make_env` - the Gymnasium environment
   (``stepstl.sim.env``), with ``observe() -> stepstl.world.Scene`` and ``perceive()``;
+  :func:`register_envs` registers ``gymnasium.make("stepstl/Tabletop-v0")`` and one id per
+  scenario (done when ``stepstl.sim.env`` is imported);
 - :class:`ScenarioConfig`, :func:`load_scenario`, :func:`builtin_scenarios` - scenarios as
   YAML data (``stepstl.sim.scenario``, no mujoco);
 - :class:`CartesianController`, :class:`ControllerConfig` - DLS IK onto joint servos;
@@ -19,6 +21,7 @@ from typing import Any
 _EXPORTS = {
     "TabletopEnv": "stepstl.sim.env", "EnvConfig": "stepstl.sim.env",
     "make_env": "stepstl.sim.env", "GRIPPER_OPEN": "stepstl.sim.env",
+    "register_envs": "stepstl.sim.env", "env_id": "stepstl.sim.env",
     "ScenarioConfig": "stepstl.sim.scenario", "ObjectSpec": "stepstl.sim.scenario",
     "load_scenario": "stepstl.sim.scenario", "builtin_scenarios": "stepstl.sim.scenario",
     "scenario_from_dict": "stepstl.sim.scenario",
@@ -37,6 +40,8 @@ __all__ = [  # noqa: RUF022 - same order as _EXPORTS
     "EnvConfig",
     "make_env",
     "GRIPPER_OPEN",
+    "register_envs",
+    "env_id",
     "ScenarioConfig",
     "ObjectSpec",
     "load_scenario",

@@ -529,18 +529,51 @@ class TabletopEnv(gym.Env):
         self._renderers.clear()
 
 
-def make_env(scenario: str | Path | ScenarioConfig = "tabletop", **overrides: Any) -> TabletopEnv:
+def make_env(scenario: str | Path | ScenarioConfig = "tabletop", *,
+             render_mode: str | None = None, **overrides: Any) -> TabletopEnv:
     """Convenience constructor: ``make_env("stack3", cameras=("front",))``.
 
+    Args:
+        scenario: a built-in scenario name, a scenario YAML path or a loaded scenario.
+        render_mode: ``None`` or ``"rgb_array"`` (:meth:`TabletopEnv.render` returns the
+            front camera).
+        **overrides: :class:`EnvConfig` fields.
+
     Raises:
-        SimError: an override is not an :class:`EnvConfig` field.
+        SimError: an override is not an :class:`EnvConfig` field, or a bad ``render_mode``.
         ScenarioError: the scenario cannot be loaded.
     """
     if isinstance(scenario, ScenarioConfig):
         cfg = EnvConfig.from_dict(overrides)
-        return TabletopEnv(replace(cfg, scenario=scenario.name), scenario=scenario)
+        return TabletopEnv(replace(cfg, scenario=scenario.name), scenario=scenario,
+                           render_mode=render_mode)
     cfg = EnvConfig.from_dict({"scenario": str(scenario), **overrides})
-    return TabletopEnv(cfg)
+    return TabletopEnv(cfg, render_mode=render_mode)
+
+
+def env_id(scenario: str) -> str:
+    """The Gymnasium id of a built-in scenario: ``stepstl/PickPlace-v0`` for ``pick_place``."""
+    return "stepstl/" + "".join(w[:1].upper() + w[1:] for w in scenario.split("_")) + "-v0"
+
+
+def register_envs() -> tuple[str, ...]:
+    """Register one Gymnasium id per built-in scenario (idempotent); returns the ids.
+
+    ``stepstl/Tabletop-v0`` is the full tabletop; the others are ``env_id(name)``. Keyword
+    arguments of ``gymnasium.make`` go to :func:`make_env` (``render_mode``, ``control``,
+    ``cameras``, ...). Importing ``stepstl.sim.env`` registers them;
+    ``gymnasium.make("stepstl.sim.env:stepstl/Stack3-v0")`` imports and makes in one call.
+    """
+    from stepstl.sim.scenario import builtin_scenarios
+
+    ids = []
+    for name in builtin_scenarios():
+        eid = env_id(name)
+        if eid not in gym.registry:
+            gym.register(id=eid, entry_point="stepstl.sim.env:make_env",
+                         kwargs={"scenario": name})
+        ids.append(eid)
+    return tuple(ids)
 
 
 def object_geometry(scenario: ScenarioConfig, name: str) -> tuple[str, tuple[float, ...]]:
@@ -549,3 +582,4 @@ def object_geometry(scenario: ScenarioConfig, name: str) -> tuple[str, tuple[flo
     return obj.kind_info(spec.kind).shape, obj.geometry_size(spec.kind, spec.size)
 
 
+register_envs()
