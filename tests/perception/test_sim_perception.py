@@ -155,3 +155,21 @@ def test_regression_a_chest_does_not_stand_on_the_cube_inside_it():
     env.close()
     assert seen.get("chest").geometry.height == pytest.approx(truth.get("chest").geometry.height,
                                                               abs=2e-3)
+
+
+def test_regression_the_cube_under_a_stacked_cube_from_the_front():
+    # Its top face hidden, the cube shows a strip along its front edge; the square-face yaw
+    # of a strip is 45 degrees off, which put the centre 2 cm off (p95 over 50 layouts).
+    env = make_env("stacked2")
+    worst = 0.0
+    for seed in range(4):
+        env.reset(seed=seed)
+        truth = env.observe()
+        seen = env.perceive("front", (320, 240))
+        lower = [e.name for e in truth.entities if e.pose.position[2] < 0.03 and any(
+            o.pose.position[2] > 0.05 and math.dist(o.pose.position[:2], e.pose.position[:2]) < 0.02
+            for o in truth.entities)]
+        assert lower
+        worst = max(worst, max(pose_errors(seen, truth)[n] for n in lower))
+    env.close()
+    assert worst < 0.012

@@ -205,7 +205,13 @@ def estimate_pose(points: np.ndarray, geometry: Geometry | None, table_height: f
     half_h = max(0.5 * (z_top - base), 5e-4)
     z = base + half_h
     if shape == "cube":
-        yaw, centre_xy, half = _box_fit(p, top, True, True)
+        # A face seen whole is square; a face half hidden under a stacked cube shows as a
+        # strip along its visible edge, whose direction is the strip's principal axis (the
+        # 4-fold moment of a strip points 45 degrees off it).
+        if _is_square(top[:, :2], cfg):
+            yaw, centre_xy, half = _box_fit(p, top, True, True)
+        else:
+            yaw, centre_xy, half = _box_fit(top, top, False, True)
         a = float(max(half))
         short = int(np.argmin(half))
         if half[short] < cfg.hidden_face_ratio * a and camera_xy is not None:
