@@ -3,7 +3,10 @@
 One instruction per constraint family (metric offset + timing window + avoidance, the seed's
 own; a receptacle with not-before and deadline; hovering with a hold; waiting and going home;
 a speed limit), each checked against the recorded history by an independent ground-truth test
-written here (positions from the simulator's observations, not from the planner); and the
+written here (positions from the simulator's ground truth, not from the planner or from
+perception: the runs perceive their scenes, the default, and the checks read the true start
+poses and the true poses where things came to rest after the run, which the run's
+perception.json records); and the
 replanning case the issue asks for: the first attempt violates a safe-height constraint, the
 formalizer repairs the clearance from the STL feedback, and the repaired plan succeeds.
 """
@@ -28,22 +31,33 @@ DT = 0.02
 SCENE = tabletop_scene()
 
 
+class Records(list):
+    """The history records, with the true poses at the start and the end of the run."""
+
+    start: dict
+    end: dict
+
+
 def run(tmp_path, instruction: str, *extra: str, scene: str = "tabletop"):
     out = tmp_path / "report"
     code = main(["run", instruction, "--scene", scene, "--out", str(out), "--no-video",
                  "--quiet", *extra])
-    history = read_history(out / "history.jsonl")
+    history = Records(read_history(out / "history.jsonl"))
+    perception = json.loads((out / "perception.json").read_text())
+    assert perception["mode"] == "camera" and perception["camera"] == "front"
+    history.start, history.end = perception["initial_truth"], perception["settled_truth"]
     spec = json.loads((out / "spec.json").read_text())
     return code, out, history, spec
 
 
 def last(history, name: str) -> np.ndarray:
-    return np.asarray(history[-1].observation[name][:3])
+    """Where it truly came to rest after the run."""
+    return np.asarray(history.end[name][:3])
 
 
 def first(history, name: str) -> np.ndarray:
-    """Where the scenario (randomized by the reset seed) put it."""
-    return np.asarray(history[0].observation[name][:3])
+    """Where the scenario (randomized by the reset seed) truly put it."""
+    return np.asarray(history.start[name][:3])
 
 
 def xy_dist(a, b) -> float:
@@ -84,7 +98,12 @@ def test_receptacle_with_not_before_and_deadline(tmp_path):
     assert sorted(kinds) == ["deadline", "not_before"]
     tray = SCENE.get("tray")
     cube = last(history, "green_cube")
-    assert xy_dist(cube, last(history, "tray")) < tray.geometry.inner_radius
+    # inside the tray's walls, in the tray's own frame, and resting on its floor (not the rim)
+    (hx, hy, hz), yaw = tray.geometry.size, history.end["tray"][3]
+    dx, dy = np.subtract(cube[:2], last(history, "tray")[:2])
+    along, across = dx * math.cos(yaw) + dy * math.sin(yaw), -dx * math.sin(yaw) + dy * math.cos(yaw)
+    assert abs(along) < hx - 0.005 and abs(across) < hy - 0.005, (along, across)
+    assert cube[2] < 2 * hz + 0.01  # below the rim
     done = next(e for r in history for e in r.events if e.kind.value == "completion"
                 and e.subtask == 1)
     assert 4.0 <= done.step * DT <= 10.0

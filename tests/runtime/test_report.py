@@ -35,7 +35,8 @@ from stepstl.world import tabletop_scene
 
 from .test_loop import TARGET, reach_avoid_spec
 
-ARTIFACTS = ("history.jsonl", "trajectory.png", "robustness.png", "video.mp4", "index.html")
+ARTIFACTS = ("history.jsonl", "trajectory.png", "robustness.png", "video.mp4", "index.html",
+             "perception.json")
 
 
 def write_spec(tmp_path, spec=None):

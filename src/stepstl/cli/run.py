@@ -89,7 +89,7 @@ def perceived(env: Any, args: argparse.Namespace) -> tuple[Any, Any, dict[str, A
     info = {"mode": "camera", "camera": camera, "image_size": size,
             "every": every, "entities": list(scene.names), "not_seen": missing,
             "initial_errors_m": {k: round(v, 5) for k, v in errors.items()},
-            "initial_truth": {e.name: list(e.pose.position) for e in truth.entities}}
+            "initial_truth": _poses(truth)}
     return penv, scene, info
 
 
@@ -153,9 +153,27 @@ class _Filmed:
         return self.env.robot_state()
 
 
+def _poses(scene: Any) -> dict[str, list[float]]:
+    """``{name: [x, y, z, yaw]}``."""
+    return {e.name: [*e.pose.position, e.pose.yaw] for e in scene.entities}
+
+
+SETTLE_S = 1.0  #: seconds the world runs on after the episode for ``settled_truth``
+
+
 def _write_perception(path: Path, info: dict[str, Any], env: Any) -> None:
+    """``perception.json``: the info, every update, and the true poses at the end.
+
+    Poses are ``[x, y, z, yaw]``. ``final_truth`` is the simulator's poses at the episode's
+    last step (an object just
+    released may still be falling); ``settled_truth`` after the arm held still with the
+    gripper open for :data:`SETTLE_S` more seconds (not recorded in the history or video),
+    i.e. where things came to rest.
+    """
     import json
     import statistics
+
+    import numpy as np
 
     data = dict(info)
     updates = [u.to_dict() for u in getattr(env, "updates", ())]
@@ -164,8 +182,13 @@ def _write_perception(path: Path, info: dict[str, Any], env: Any) -> None:
         data["errors_m"] = {"median": round(statistics.median(errs), 5),
                             "max": round(max(errs), 5)} if errs else {}
         data["updates"] = updates
-        truth = env.env.observe()
-        data["final_truth"] = {e.name: list(e.pose.position) for e in truth.entities}
+    sim = getattr(env, "env", env)
+    data["final_truth"] = _poses(sim.observe())
+    hold = (np.array([*sim.tcp_pose()[0], sim.tcp_pose()[1], 0.084])
+            if sim.config.control == "position" else np.array([0.0, 0.0, 0.0, 0.0, 0.084]))
+    for _ in range(round(SETTLE_S / sim.config.dt)):
+        sim.step(hold)
+    data["settled_truth"] = _poses(sim.observe())
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
 
