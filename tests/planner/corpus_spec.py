@@ -214,6 +214,9 @@ def _same_fields(got: dict[str, Any], want: dict[str, Any], defaults: dict[str, 
         if k == "offset":
             g = g if g is not None else [0.0, 0.0, 0.0]
             w = w if w is not None else [0.0, 0.0, 0.0]
+        if k in ("x", "y"):  # a region axis open on both sides reads null or [null, null]
+            g = None if g == [None, None] else g
+            w = None if w == [None, None] else w
         tol = LENGTH_TOL if k in _LENGTH_FIELDS else _TIME_TOL
         if not _close(g, w, tol):
             return False
@@ -225,7 +228,7 @@ def _constraint_key(c: dict[str, Any]) -> str:
 
 
 #: Catalog defaults of optional constraint fields (a missing field means the default).
-_DEFAULTS = {"avoid": {"margin": 0.05}, "safe_height": {"clearance": 0.05},
+_DEFAULTS = {"avoid": {"margin": 0.0}, "safe_height": {"clearance": 0.05},
              "goal_position": {"tolerance": 0.01}}
 
 

@@ -13,7 +13,7 @@ import json
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, StrictStr
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, StrictStr, field_validator
 
 #: A scalar quantity: a number in SI units, or a string with a unit.
 Quantity = Union[StrictInt, StrictFloat, StrictStr]
@@ -137,6 +137,12 @@ class Region(_ConstraintBase):
                                      description="[lo, hi] x bounds (m); null: open")
     y: list[Quantity | None] = Field([None, None], min_length=2, max_length=2,
                                      description="[lo, hi] y bounds (m); null: open")
+
+    @field_validator("x", "y", mode="before")
+    @classmethod
+    def _open_axis(cls, value: Any) -> Any:
+        """A whole axis given as null is open on both sides."""
+        return [None, None] if value is None else value
 
 
 Constraint = Annotated[
