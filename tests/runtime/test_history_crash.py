@@ -26,11 +26,11 @@ SCRIPT = textwrap.dedent("""
     from tests.runtime.fakes import PointEnv, Straight
 
     spec = {{"instruction": "slowly", "subtasks": [
-        {{"skill": "move_to", "params": {{"point": [0.25, 0.5, 0.25]}}, "description": "far",
+        {{"skill": "move_to", "params": {{"point": [0.25, 0.4, 0.2]}}, "description": "far",
           "constraints": [{{"kind": "deadline", "by": 60}}]}}]}}
     plan = compile_plan(spec, default_catalog(), tabletop_scene())
     # 1 mm/s: never arrives within the test; 5 ms per step
-    run(plan, PointEnv(), {{"mpc": Straight((0.25, 0.5, 0.25), speed=0.001, sleep=0.005)}},
+    run(plan, PointEnv(), {{"mpc": Straight((0.25, 0.4, 0.2), speed=0.001, sleep=0.005)}},
         config=RunConfig(history_path={path!r}, history_length=10, max_steps=100000))
 """)
 
