@@ -95,3 +95,18 @@ def test_redact_removes_the_key_and_token_shaped_text():
     # words that merely look like identifiers stay
     assert redact("key_points_of_the_scene bearer of news") == "key_points_of_the_scene bearer of news"
     assert redact("none", ("none",)) == "none"  # a placeholder key is too short to hunt for
+
+
+def test_yaml_aliases_do_not_blow_up_the_depth_walk():
+    import time
+
+    lines = ["a0: &a0 [1, 2, 3, 4, 5, 6, 7, 8, 9, 10]"]
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 10)]
+    start = time.perf_counter()
+    data = loads_yaml("\n".join(lines) + "\n", "scene", SceneError)  # 10^10 paths, 10 lists
+    assert time.perf_counter() - start < 2.0
+    assert len(data) == 10
+    deep_alias = "x: &x [[[[[[[[[[1]]]]]]]]]]\n" + "".join(
+        f"y{i}: &y{i} [*{'x' if i == 0 else f'y{i - 1}'}]\n" for i in range(60))
+    with pytest.raises(SceneError, match="levels deep"):
+        loads_yaml(deep_alias, "scene", SceneError)

@@ -84,8 +84,11 @@ def read_text(path: str | Path, what: str, error: ErrorFactory) -> str:
 def check_depth(data: Any, what: str, error: ErrorFactory, limit: int = MAX_DEPTH) -> Any:
     """Return ``data`` unchanged, or raise ``error`` when lists/dicts nest deeper than ``limit``.
 
-    Iterative, so it is safe on any depth the parser produced.
+    Iterative, so it is safe on any depth the parser produced; a container reached again (a
+    YAML alias: "billion laughs" builds 10^9 paths from a few kB) is walked again only when
+    reached deeper than before, so the walk is at most ``limit`` x the number of containers.
     """
+    deepest: dict[int, int] = {}
     stack = [(data, 1)]
     while stack:
         item, depth = stack.pop()
@@ -95,6 +98,9 @@ def check_depth(data: Any, what: str, error: ErrorFactory, limit: int = MAX_DEPT
             children = item
         else:
             continue
+        if deepest.get(id(item), 0) >= depth:
+            continue
+        deepest[id(item)] = depth
         if depth > limit:
             raise error(f"{what} nests lists/objects more than {limit} levels deep; nothing "
                         "stepstl reads needs that many, so flatten it")

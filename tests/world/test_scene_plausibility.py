@@ -89,3 +89,21 @@ def test_a_window_shorter_than_dt_is_an_issue_not_a_silent_F00():
     spec["subtasks"][1]["constraints"][0].update(start=5.1, end=5.2)
     with pytest.raises(SpecError, match="window_below_resolution"):
         compile_plan(spec, default_catalog(), scene)
+
+
+def test_a_yaml_alias_bomb_in_a_scene_is_one_quick_error(tmp_path):
+    import time
+
+    import yaml
+
+    # nine anchored lists, each ten references to the one before: 10^9 leaves in a few lines,
+    # defined inline where a label's category belongs
+    parts = ["&a0 [" + ", ".join(["1"] * 10) + "]"]
+    parts += [f"&a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 9)]
+    text = yaml.safe_dump(scene_dict(), sort_keys=False)
+    path = tmp_path / "bomb.yaml"
+    path.write_text(text.replace("category: cube", "category: [" + ", ".join(parts) + "]", 1))
+    start = time.perf_counter()
+    with pytest.raises(SceneError, match=r"label category must be a non-empty string, got \[\["):
+        Scene.load(path)
+    assert time.perf_counter() - start < 5.0

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import re
+import reprlib
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -88,10 +89,15 @@ def _number(value: object, where: str) -> float:
 def _short(value: object, limit: int = 60) -> str:
     """``repr(value)`` cut to ``limit`` characters (a 5000-digit number stays readable)."""
     try:
-        text = repr(value)
+        # reprlib bounds the work too: a YAML alias bomb shown with repr() would never end
+        text = _REPR.repr(value)
     except ValueError:  # an int beyond Python's str() digit limit
         return f"<an integer of more than {sys.get_int_max_str_digits()} digits>"
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxdict, _REPR.maxstring, _REPR.maxlong = 3, 6, 6, 60, 60
 
 
 def _bounded(value: float, where: str, hi: float, unit: str, why: str) -> float:
@@ -124,7 +130,7 @@ class Label:
             if attr != "category" and value is None:
                 continue
             if not isinstance(value, str) or not value.strip():
-                raise SceneError(f"label {attr} must be a non-empty string, got {value!r}")
+                raise SceneError(f"label {attr} must be a non-empty string, got {_short(value)}")
 
     def __str__(self) -> str:
         return " ".join(w for w in (self.size, self.color, self.category) if w)
@@ -213,7 +219,7 @@ class Entity:
         if not isinstance(self.name, str) or not _NAME.match(self.name):
             raise SceneError(
                 f"entity name must be lowercase letters, digits and '_' starting with a letter, "
-                f"got {self.name!r}; e.g. 'red_cube'"
+                f"got {_short(self.name)}; e.g. 'red_cube'"
             )
         if self.name in RESERVED_NAMES:
             raise SceneError(
@@ -224,7 +230,7 @@ class Entity:
             object.__setattr__(self, "role", Role(self.role))
         except ValueError:
             raise SceneError(
-                f"entity {self.name!r}: role must be one of {one_of(ROLES)}, got {self.role!r}"
+                f"entity {self.name!r}: role must be one of {one_of(ROLES)}, got {_short(self.role)}"
             ) from None
         for attr, cls in (("label", Label), ("geometry", Geometry), ("pose", Pose)):
             if not isinstance(getattr(self, attr), cls):
@@ -507,7 +513,7 @@ class Scene:
             except SceneError as exc:
                 if str(exc).startswith(where):
                     raise
-                raise SceneError(f"{where} ({ent.get('name')!r}): {exc}") from None
+                raise SceneError(f"{where} ({_short(ent.get('name'))}): {exc}") from None
         return cls(tuple(entities), platform)
 
     @classmethod
