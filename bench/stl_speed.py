@@ -839,7 +839,7 @@ def bench_smooth(cfg: Config, res: dict) -> None:
         x = torch.tensor(xn, dtype=dtype, requires_grad=True)
         y = torch.tensor(yn, dtype=dtype, requires_grad=True)
         for method in ("softmax", "logsumexp"):
-            def step(threads: int | None = THREADS_DEFAULT, method: str = method) -> None:
+            def step(threads: int | None | str = "default", method: str = method) -> None:
                 x.grad = y.grad = None
                 smooth_robustness(phi, {"x": x, "y": y}, beta=beta, method=method,
                                   threads=threads).sum().backward()

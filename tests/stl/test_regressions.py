@@ -14,6 +14,7 @@ from stepstl.stl import Eventually, horizon, parse
 from stepstl.stl.monitor import MAX_HORIZON, Monitor, SignalMonitor
 from stepstl.stl.parser import MAX_NESTING
 from stepstl.stl.robustness import robustness, robustness_signal
+from stepstl.stl import smooth
 from stepstl.stl.smooth import MAX_BETA, smooth_robustness, smooth_robustness_signal
 
 
@@ -204,5 +205,15 @@ def test_thread_policy_is_a_setting():
         assert torch.get_num_threads() == 2
         with pytest.raises(FormulaError, match="threads must be a positive int"):
             smooth_robustness(parse("x > 0"), {"x": torch.zeros(3)}, threads=0)
+        # the module setting is read at call time
+        saved = smooth.THREADS_DEFAULT
+        smooth.THREADS_DEFAULT = None
+        try:
+            smooth_robustness(parse("x > 0"), {"x": torch.zeros(3)})
+            assert torch.get_num_threads() == 2
+        finally:
+            smooth.THREADS_DEFAULT = saved
+        smooth_robustness(parse("x > 0"), {"x": torch.zeros(3)})
+        assert torch.get_num_threads() == smooth.THREADS_DEFAULT
     finally:
         torch.set_num_threads(before)

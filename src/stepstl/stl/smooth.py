@@ -54,8 +54,11 @@ MAX_BETA = 1e12
 THREADS_DEFAULT: int | None = 1
 
 
-def apply_thread_policy(threads: int | None) -> None:
-    """Set torch's intra-op thread count to ``threads`` (no-op for None or when already set)."""
+def apply_thread_policy(threads: int | None | str = "default") -> None:
+    """Set torch's intra-op thread count to ``threads`` (no-op for None or when already set);
+    ``"default"`` means :data:`THREADS_DEFAULT`, read at call time so that it is a setting."""
+    if threads == "default":
+        threads = THREADS_DEFAULT
     if threads is None:
         return
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
@@ -438,7 +441,7 @@ def _tensors(phi: Formula, trace: Any) -> tuple[dict[str, Tensor], tuple[int, ..
 
 def smooth_robustness_signal(
     phi: Formula, trace: Mapping[str, Any], *, beta: float = 10.0, method: str = "softmax",
-    threads: int | None = THREADS_DEFAULT,
+    threads: int | None | str = "default",
 ) -> Tensor:
     """Smooth robustness of ``phi`` at every step.
 
@@ -449,7 +452,8 @@ def smooth_robustness_signal(
         beta: sharpness > 0; larger is closer to the exact robustness.
         method: ``"softmax"`` (softmax-weighted mean, the seed's) or ``"logsumexp"``.
         threads: torch's intra-op thread count to use (see :func:`apply_thread_policy`);
-            default :data:`THREADS_DEFAULT` = 1, None leaves torch's setting alone.
+            ``"default"`` reads :data:`THREADS_DEFAULT` (1) at call time, None leaves torch's
+            setting alone.
 
     Returns:
         Tensor of shape ``(B, T)`` (or ``(T,)``).
@@ -516,7 +520,7 @@ def smooth_robustness_signal(
 
 def smooth_robustness(
     phi: Formula, trace: Mapping[str, Any], *, beta: float = 10.0, t: int = 0,
-    method: str = "softmax", threads: int | None = THREADS_DEFAULT,
+    method: str = "softmax", threads: int | None | str = "default",
 ) -> Tensor:
     """Smooth robustness at step ``t``: shape ``(B,)`` for ``(B, T)`` signals, ``()`` for ``(T,)``.
 
