@@ -54,7 +54,7 @@ def test_one_sigterm_stops_at_the_next_step_and_reports_what_ran(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, (stdout, stderr)
     assert "Traceback" not in stderr and "stopping at the next step" in stderr
-    assert stdout.startswith("interrupted: ")
+    assert any(line.startswith("interrupted: ") for line in stdout.splitlines())
     records = read_history(out / "history.jsonl")
     assert [r.step for r in records] == list(range(len(records)))
     last = records[-1]

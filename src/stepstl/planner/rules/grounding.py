@@ -99,11 +99,13 @@ class Builder(Placer):
     def keepout_problem(self, st: State, globals_: list[dict[str, Any]]) -> str | None:
         """The first place / push / stack target inside a keep-out zone it must respect, or None.
 
-        A zone is the avoided entity's footprint circle grown by the constraint's margin (the
-        catalog's default without one): a target closer than that to the entity's centre can
-        never be reached while the constraint holds.
+        A zone is the compiler's keep-out radius (:func:`stepstl.compiler.compile.keepout_radius`:
+        the avoided entity's footprint, the larger of the gripper's and the carried object's,
+        and the distance asked, 0 without one): a target closer than that to the entity's centre
+        can never be reached while the constraint holds.
         """
-        default = 0.05
+        from stepstl.compiler.compile import keepout_radius
+
         for idx, obj, (x, y) in st.targets:
             d = st.drafts[idx]
             for c in list(globals_) + list(d["constraints"]):
@@ -120,13 +122,14 @@ class Builder(Placer):
                         continue
                     ent = self.scene.get(nm)
                     px, py = st.poses[nm][:2] if nm in st.poses else ent.position[:2]
-                    zone = ent.geometry.radius + float(c.get("margin", default))
+                    zone, _, _ = keepout_radius(nm, float(c.get("margin") or 0.0), self.scene,
+                                                obj)
                     gap = math.dist((x, y), (px, py))
                     if gap < zone:
                         return (f"the goal of '{d['description']}' lies inside the keep-out "
                                 f"zone of {nm} ('{c.get('text', 'avoid')}'): it is "
                                 f"{gap:.3f} m from {nm}'s centre, the zone reaches "
-                                f"{zone:.3f} m; drop the avoidance or choose another goal")
+                                f"{zone:.3f} m; drop the avoidance or choose another goal [goal_in_keepout]")
         return None
 
     def realize(self, clause: Clause, st: State) -> None:
