@@ -62,6 +62,18 @@ def test_internal_error_exits_3_with_a_report_request(monkeypatch, tmp_path):
     assert len(saved) == 1 and "Traceback" in saved[0].read_text()
 
 
+def test_ctrl_c_outside_the_loop_exits_130_without_a_traceback(monkeypatch):
+    import stepstl.cli.spec as spec_cli
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(spec_cli, "_check", interrupted)
+    result = run_cli(["check", str(SPEC)])
+    assert result.code == 130
+    assert result.err == "stepstl: interrupted\n"
+
+
 def test_multi_line_messages_become_one_line(tmp_path):
     bad = json.loads(SPEC.read_text())
     bad["subtasks"][0]["params"]["point"] = [5, 5, 5]

@@ -51,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     except StepError as exc:
         print(f"stepstl: error: {error_text(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C outside a run's loop (planning, loading): stop quietly
+        print("stepstl: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # output piped into `head` and friends: stop quietly
         import os
 
