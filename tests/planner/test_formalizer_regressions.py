@@ -146,3 +146,15 @@ def test_politeness_around_an_instruction_changes_nothing(entry, prefix, suffix)
     text = prefix + entry.instruction[0].lower() + entry.instruction[1:-1] + suffix
     spec = plan(text, entry.scene)
     assert differences(spec, parse_expected(entry.expected)) == []
+
+
+@pytest.mark.parametrize("text", [
+    "if the red cube is in the tray, wait 1 second, otherwise put the red cube in the tray "
+    "within 100000000 seconds",
+    "either put the red cube in the tray or put the green cube in the tray within 100000000 "
+    "seconds",
+])
+def test_an_absurd_time_in_a_branch_planning_drops_is_refused(text):
+    # bench/fuzz.py found these accepted: the value sat in the branch the plan leaves out
+    with pytest.raises(PlannerError, match="beyond the platform's episode length"):
+        formalize(PlanRequest(text, tabletop_scene()))

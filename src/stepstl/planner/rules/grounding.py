@@ -12,7 +12,7 @@ from stepstl.planner import quantities as q
 from stepstl.planner.lexicon import listing, resolve
 from stepstl.planner.rules.placing import Placer
 from stepstl.planner.rules.state import State, annotate, entity_words
-from stepstl.planner.rules.tree import Choice, Clause, Condition, Item, Once
+from stepstl.planner.rules.tree import Choice, Clause, Cond, Condition, Item, Once
 from stepstl.skills.catalog import CONSTRAINT_KINDS
 from stepstl.world.scene import Role
 
@@ -84,6 +84,31 @@ class Builder(Placer):
             raise PlannerError(
                 f"the deadline '{text}' leaves no time (the window is empty); give a positive "
                 "time")
+
+    def check_every_branch(self, steps: list[Any]) -> None:
+        """:meth:`check_times` and :meth:`check_wait` on every clause of the parse, including
+        the branches planning will drop (the 'otherwise' of a condition that holds, the
+        alternatives after the chosen one): an absurd time is refused wherever it was written,
+        not only where it ends up in the spec."""
+        todo = list(steps)
+        while todo:
+            node = todo.pop()
+            if isinstance(node, Clause):
+                if node.kind == "wait" and node.value is not None:
+                    self.check_wait(node.value, node.text)
+                for item in node.items:
+                    if item.kind in _TIME_FIELDS and all(f in item.values
+                                                         for f in _TIME_FIELDS[item.kind]):
+                        self.check_times({"kind": item.kind, "text": item.text, **item.values})
+            elif isinstance(node, Choice):
+                for alt in node.alternatives:
+                    todo.extend(alt)
+            elif isinstance(node, Once):
+                todo.extend([node.achieve] if node.achieve is not None else [])
+                todo.extend(node.then)
+            elif isinstance(node, Cond):
+                todo.extend(node.then)
+                todo.extend(node.otherwise)
 
     def check_wait(self, seconds: float, text: str) -> None:
         limit = self.episode_s()

@@ -118,6 +118,7 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
     gl = [builder.constraint(item, start.copy()) for item in globals_]
     for c in gl:
         builder.check_times(c)
+    builder.check_every_branch(steps)
     has_choice = _has_choice(steps)
     tried: list[str] = []
     for n, st in enumerate(builder.expand(steps, start)):
