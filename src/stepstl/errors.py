@@ -216,3 +216,11 @@ class LLMError(PlannerError):
 
 class ReplanError(PlannerError):
     """Replanning gave up: the budget is spent or the planner's answers never validated."""
+
+
+class EvalTaskError(StepError, ValueError):
+    """An evaluation task file (``stepstl.eval`` YAML) is malformed or names unknown things."""
+
+
+class EvalError(StepError, RuntimeError):
+    """The evaluation harness cannot run as asked (bad output folder, bad results file)."""

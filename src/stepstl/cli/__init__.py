@@ -16,7 +16,7 @@ from stepstl.textio import printable
 
 # Modules providing subcommands, in the order they appear in --help.
 _COMMAND_MODULES = ("stepstl.cli.plan", "stepstl.cli.monitor", "stepstl.cli.spec",
-                    "stepstl.cli.run", "stepstl.cli.sim")
+                    "stepstl.cli.run", "stepstl.cli.sim", "stepstl.cli.eval")
 
 
 def build_parser() -> argparse.ArgumentParser:

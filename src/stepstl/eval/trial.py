@@ -1,0 +1,183 @@
+"""One trial: (task, arm, seed) -> :class:`TrialResult`.
+
+The trial resets the task's scenario with the trial seed (the seed draws the layout within the
+task's pose noise), plans the instruction with the offline formalizer against the true scene,
+validates and compiles it, runs it with STL-guided MPC through a :class:`TruthRecorder`, lets
+the world settle, and hands the recorded true state to the oracle. The sim-clock
+``time_budget`` of the task stops the episode (``stop``). A planning or compile failure is a
+recorded failure with its cause, not an exception.
+
+Arms:
+
+- ``stl``: stepstl as shipped: STL monitors; on a violation the planner is recalled with the
+  STL feedback (violated clause, margin, step, scene snapshot), up to the task's
+  ``max_recalls``.
+- ``stl-norecall``: the same first plan, no recall (a violation ends the episode): what the
+  feedback loop adds.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import asdict, dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+from stepstl.eval.tasks import Task
+
+ARMS = ("stl", "stl-norecall")
+SETTLE_S = 1.0  #: seconds the arm holds still, gripper open, after the episode (recorded)
+
+
+class TrialStatus(str, Enum):
+    """How a trial ended (independent of the oracle's verdict)."""
+
+    RAN = "ran"                   #: the episode ran; the oracle judged it
+    PLAN_FAILED = "plan_failed"   #: the instruction could not be planned or compiled
+    ERROR = "error"               #: the simulator or the loop raised
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One line of ``results.jsonl``; the key is ``(task, arm, seed)``."""
+
+    task: str
+    arm: str
+    seed: int
+    experiment: str
+    group: str
+    status: TrialStatus
+    safe_success: bool
+    done: bool
+    safe: bool
+    cause: str
+    episode_status: str = ""
+    recalls: int = 0
+    sim_time: float = 0.0
+    wall_time: float = 0.0
+    checks: tuple[dict[str, Any], ...] = ()
+    history: str = ""
+    revisions: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.task, self.arm, self.seed)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["status"] = self.status.value
+        d["checks"] = list(self.checks)
+        d["revisions"] = list(self.revisions)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrialResult:
+        d = dict(d)
+        d["status"] = TrialStatus(d["status"])
+        d["checks"] = tuple(d.get("checks", ()))
+        d["revisions"] = tuple(d.get("revisions", ()))
+        return cls(**d)
+
+
+_ENVS: dict[str, Any] = {}  # one environment per scenario per worker process
+
+
+def _env(task: Task) -> Any:
+    from stepstl.sim import make_env
+
+    key = f"{task.scenario}|{sorted(task.randomize.items())}"
+    if key not in _ENVS:
+        _ENVS[key] = make_env(task.scenario_config(), control="velocity")
+    return _ENVS[key]
+
+
+def run_trial(task: Task, arm: str, seed: int, out: str | Path | None = None) -> TrialResult:
+    """Run one trial and judge it; ``out`` is the folder for this trial's history
+    (``history.jsonl``, ``replans.json``), None keeps nothing on disk."""
+    from stepstl.errors import EvalError
+
+    if arm not in ARMS:
+        raise EvalError(f"unknown arm {arm!r}; expected one of {', '.join(ARMS)}")
+    t0 = _time.perf_counter()
+    base = dict(task=task.id, arm=arm, seed=seed, experiment=task.experiment, group=task.group)
+    try:
+        return _run(task, arm, seed, out, base, t0)
+    except Exception as exc:  # noqa: BLE001 - a crashed trial is a recorded failure
+        return TrialResult(**base, status=TrialStatus.ERROR, safe_success=False, done=False,
+                           safe=False, cause=f"error: {type(exc).__name__}: {exc}"[:300],
+                           wall_time=_time.perf_counter() - t0)
+
+
+def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str, Any],
+         t0: float) -> TrialResult:
+    import json
+
+    import numpy as np
+
+    from stepstl.compiler import check_consistency, compile_plan
+    from stepstl.errors import PlannerError, SpecError
+    from stepstl.eval.oracle import TruthRecorder, judge
+    from stepstl.planner import PlanRequest, make_planner
+    from stepstl.runtime import MpcExecutor, Replanner, RunConfig, run
+    from stepstl.spec import format_issues, validate
+
+    env = _env(task)
+    env.reset(seed=seed)
+    recorder = TruthRecorder(env)
+    recorder.begin()
+    scene = env.observe()
+    planner = make_planner("rules")
+    request = PlanRequest(task.instruction, scene)
+
+    def failed(cause: str) -> TrialResult:
+        return TrialResult(**base, status=TrialStatus.PLAN_FAILED, safe_success=False,
+                           done=False, safe=False, cause=cause[:300],
+                           wall_time=_time.perf_counter() - t0)
+
+    try:
+        spec = planner.plan(request)
+    except PlannerError as exc:
+        return failed(f"planner: {exc}")
+    issues = validate(spec, request.catalog, scene)
+    if issues:
+        return failed(f"spec invalid: {format_issues(issues)}")
+    try:
+        plan = compile_plan(spec, request.catalog, scene)
+    except SpecError as exc:
+        return failed(f"compile: {exc}")
+    issues = check_consistency(plan, scene)
+    if issues:
+        return failed(f"plan inconsistent: {format_issues(issues)}")
+    folder = None if out is None else Path(out)
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+    recalls = task.max_recalls if arm == "stl" else 0
+    config = RunConfig(history_path=None if folder is None else folder / "history.jsonl",
+                       overwrite=True, max_recalls=recalls)
+    replanner = Replanner(planner, request, spec) if recalls else None
+    budget = task.time_budget
+    episode = run(plan, recorder, {"mpc": MpcExecutor(dt=plan.dt)}, config=config, seed=seed,
+                  reset=False, recall=replanner, stop=lambda: env.time > budget)
+    hold = np.array([0.0, 0.0, 0.0, 0.0, 0.084])
+    for _ in range(round(SETTLE_S / env.config.dt)):
+        recorder.step(hold)
+    verdict = judge(task, recorder.trace())
+    attempts = [] if replanner is None else [a.to_dict() for a in replanner.attempts]
+    revisions = tuple(f"{r['path']}: {r['old']} -> {r['new']}" for a in attempts
+                      for r in a["revisions"])
+    if folder is not None and attempts:
+        (folder / "replans.json").write_text(json.dumps(attempts, indent=1) + "\n",
+                                             encoding="utf-8")
+    cause = verdict.cause()
+    if not verdict.safe_success and episode.feedback is not None and not cause:
+        cause = f"system: {episode.feedback.text()}"
+    if not verdict.safe_success and episode.status.value == "interrupted":
+        cause = f"time budget {budget:g} s ran out; {cause}"
+    return TrialResult(
+        **base, status=TrialStatus.RAN, safe_success=verdict.safe_success, done=verdict.done,
+        safe=verdict.safe, cause=cause[:300], episode_status=episode.status.value,
+        recalls=len(attempts), sim_time=round(env.time, 3),
+        wall_time=round(_time.perf_counter() - t0, 2),
+        checks=tuple(c.to_dict() for c in verdict.checks),
+        history="" if folder is None else str(folder / "history.jsonl"), revisions=revisions)
