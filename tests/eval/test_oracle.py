@@ -111,7 +111,8 @@ def _rename(task):
     from dataclasses import replace
 
     m = {"red_cube": "a", "green_cube": "b"}
-    return replace(task, checks=tuple(replace(c, object=m.get(c.object, c.object))
+    return replace(task, checks=tuple(replace(c, object=m.get(c.object, c.object),
+                                              around=m.get(c.around, c.around))
                                       for c in task.checks))
 
 
@@ -127,3 +128,25 @@ def test_window_and_order_on_the_sim_clock():
     assert not order.safe and "a_there 2.00 s, b_there 1.50 s" in order.cause()
     rev = judge(_rename(_ab_task({"kind": "order", "checks": ["b_there", "a_there"]})), trace)
     assert rev.safe_success
+
+
+def test_a_carried_object_entering_the_keep_out_is_caught():
+    n = 4
+    obj = np.zeros((n, 2, 3))
+    obj[:, 1] = [0.5, 0.0, 0.0]                      # b: the region's centre
+    obj[:, 0] = [[0.3, 0, 0.05], [0.45, 0, 0.05], [0.45, 0, 0.05], [0.3, 0, 0.02]]
+    grasped = np.zeros((n, 2), bool)
+    grasped[1:3, 0] = True                           # a is carried into b's column
+    trace = TruthTrace(names=("a", "b"), time=np.arange(n) * 0.1,
+                       tcp=np.tile([0.3, 0.2, 0.1], (n, 1)), objects=obj, grasped=grasped,
+                       robot_contact=grasped)
+    task = _rename(task_from_dict({
+        "id": "t", "experiment": "rq1", "group": "spatial", "instruction": "x",
+        "scenario": "tabletop",
+        "checks": [{"kind": "at", "object": "red_cube", "tolerance": 1.0},
+                   {"kind": "keep_out", "around": "green_cube", "radius": 0.1}]}))
+    v = judge(task, trace)
+    assert not v.safe and "a entered the keep-out of b by 5.0 cm at t=0.10 s" in v.cause()
+    # the same positions while not grasped (the object resting there) do not count
+    free = TruthTrace(**{**trace.__dict__, "grasped": np.zeros((n, 2), bool)})
+    assert judge(task, free).safe
