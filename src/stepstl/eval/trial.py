@@ -164,19 +164,24 @@ def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str
         recorder.step(hold)
     verdict = judge(task, recorder.trace())
     attempts = [] if replanner is None else [a.to_dict() for a in replanner.attempts]
-    revisions = tuple(f"{r['path']}: {r['old']} -> {r['new']}" for a in attempts
-                      for r in a["revisions"])
+    revisions = tuple(
+        f"attempt {a['attempt']}: {r['path']}: "
+        + ("retry, references re-bound" if r["old"] is None and r["new"] is None
+           else f"{r['old']} -> {r['new']}")
+        for a in attempts for r in a["revisions"])
     if folder is not None and attempts:
         (folder / "replans.json").write_text(json.dumps(attempts, indent=1) + "\n",
                                              encoding="utf-8")
     cause = verdict.cause()
-    if not verdict.safe_success and episode.feedback is not None and not cause:
-        cause = f"system: {episode.feedback.text()}"
+    if (not verdict.safe_success and episode.feedback is not None
+            and episode.status.value != "succeeded"):  # what the system itself saw last
+        system = f"system {episode.status.value}: {episode.feedback.text()}"
+        cause = f"{cause}; {system}" if cause else system
     if not verdict.safe_success and episode.status.value == "interrupted":
         cause = f"time budget {budget:g} s ran out; {cause}"
     return TrialResult(
         **base, status=TrialStatus.RAN, safe_success=verdict.safe_success, done=verdict.done,
-        safe=verdict.safe, cause=cause[:300], episode_status=episode.status.value,
+        safe=verdict.safe, cause=cause[:600], episode_status=episode.status.value,
         recalls=len(attempts), sim_time=round(env.time, 3),
         wall_time=round(_time.perf_counter() - t0, 2),
         checks=tuple(c.to_dict() for c in verdict.checks),
