@@ -22,7 +22,7 @@ from stepstl.spec import geometry
 from stepstl.spec.issues import Issue, shown
 from stepstl.spec.schema import Subtask, TaskSpec
 from stepstl.textio import check_depth, loads_json, printable
-from stepstl.world.scene import MAX_SPEED_M_S, ROLES, Role, Scene
+from stepstl.world.scene import MAX_SPEED_M_S, ROLES, Platform, Role, Scene
 
 class _Unreadable(Exception):
     """JSON text that cannot become a spec (reported as an issue, never raised out)."""
@@ -250,14 +250,7 @@ class _Checker:
     def _plausible(self, path: str, value: Any, q: float, dimension: str) -> bool:
         """False (and an issue) for a quantity the platform cannot mean: a time past the
         episode length, a length longer than the workspace diagonal, a speed no arm reaches."""
-        p = self.scene.platform
-        if dimension == "duration":
-            limit, unit, why = p.max_episode_s, "s", "the platform's episode length"
-        elif dimension == "speed":
-            limit, unit, why = MAX_SPEED_M_S, "m/s", "faster than any tabletop arm"
-        else:
-            limit = math.dist(p.workspace_lo, p.workspace_hi)
-            unit, why = "m", "the workspace diagonal: no distance on this table is longer"
+        limit, unit, why = plausible_limit(dimension, self.scene.platform)
         if abs(q) <= limit:
             return True
         self.add(path, "implausible_value", f"{q:.6g} {unit} is beyond {why} ({limit:.3g} {unit})",
@@ -587,4 +580,17 @@ def _fmt(point: tuple[float, ...]) -> str:
     return "(" + ", ".join(f"{x:.3f}" for x in point) + ") m"
 
 
-__all__ = ["ResolvedConstraint", "ResolvedSpec", "ResolvedSubtask", "resolve", "validate"]
+def plausible_limit(dimension: str, platform: Platform) -> tuple[float, str, str]:
+    """The largest magnitude a quantity of ``dimension`` (``"duration"``, ``"speed"``, or a
+    length) can mean on ``platform``: ``(limit, unit, why)``. A time past the episode length,
+    a speed no arm reaches, a length longer than the workspace diagonal are implausible."""
+    if dimension == "duration":
+        return platform.max_episode_s, "s", "the platform's episode length"
+    if dimension == "speed":
+        return MAX_SPEED_M_S, "m/s", "faster than any tabletop arm"
+    return (math.dist(platform.workspace_lo, platform.workspace_hi), "m",
+            "the workspace diagonal: no distance on this table is longer")
+
+
+__all__ = ["ResolvedConstraint", "ResolvedSpec", "ResolvedSubtask", "plausible_limit", "resolve",
+           "validate"]

@@ -14,7 +14,7 @@ from stepstl.planner.rules.placing import Placer
 from stepstl.planner.rules.state import State, annotate, entity_words
 from stepstl.planner.rules.tree import Choice, Clause, Cond, Condition, Item, Once
 from stepstl.skills.catalog import CONSTRAINT_KINDS
-from stepstl.world.scene import MAX_SPEED_M_S, Role
+from stepstl.world.scene import Role
 
 #: Constraint kinds the formalizer emits that a catalog may not define yet, with the skills they
 #: go on until it does (the catalog decides once it defines them).
@@ -115,12 +115,12 @@ class Builder(Placer):
         """Refuse a length longer than the workspace diagonal or a speed no arm reaches in a
         constraint phrase (the validator's plausibility limits, applied here to the branches
         that never reach the spec)."""
-        p = self.scene.platform
-        if item.kind == "speed_limit":
-            limit, unit, what = MAX_SPEED_M_S, "m/s", "faster than any tabletop arm moves"
-        else:
-            limit, unit = math.dist(p.workspace_lo, p.workspace_hi), "m"
-            what = "longer than the workspace diagonal"
+        from stepstl.spec.validate import plausible_limit
+
+        speed = item.kind == "speed_limit"
+        limit, unit, _ = plausible_limit("speed" if speed else "length", self.scene.platform)
+        what = ("faster than any tabletop arm moves" if speed
+                else "longer than the workspace diagonal")
         times = _TIME_FIELDS.get(item.kind, ())
         for name, value in item.values.items():
             values = value if isinstance(value, (list, tuple)) else [value]
