@@ -37,18 +37,21 @@ def test_seconds_to_steps_and_anchors() -> None:
     assert (pick.window.lo, pick.window.hi, pick.window.anchor) == (0, 300, "subtask")
     assert (place.window.lo, place.window.hi, place.window.anchor) == (250, 400, "task")
     assert str(place.formula) == (
-        "F[250,400]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
+        "F[250,400]((at_offset.red_cube.pink_mug >= 0) & (set_down.red_cube >= 0) & "
+        "(released.red_cube >= 0)) & G[0,249](holding.red_cube >= 0) & "
         "G[0,400](carry_clear >= 0) & G[0,400](clear_of.red_cube.pink_mug >= 0) & "
         "G[0,400](avoid.stove >= 0)"
     )
-    assert [c.kind for c in place.clauses] == ["goal", "guard", "guard", "avoid"]
-    assert [c.anchor for c in place.clauses] == [TASK] * 4
+    assert [c.kind for c in place.clauses] == ["goal", "not_before", "guard", "guard", "avoid"]
+    assert [c.anchor for c in place.clauses] == [TASK] * 5
     assert place.horizon == 400
 
 
 def test_provenance_points_at_words_and_paths() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
-    goal, carry, guard, avoid = place.clauses
+    goal, early, carry, guard, avoid = place.clauses
+    assert (early.kind, early.source, early.words) == (
+        "not_before", "$.subtasks[1].constraints[0]", "within 5 to 8 seconds")
     assert (guard.kind, guard.scope) == ("guard", "skill") == (carry.kind, carry.scope)
     assert (goal.kind, goal.source, goal.scope) == ("goal", "$.subtasks[1].constraints[0]", "skill")
     assert goal.words == "put the red cube 8 cm left of the pink mug (within 5 to 8 seconds)"
@@ -62,7 +65,8 @@ def test_generated_words_when_spec_has_no_text() -> None:
     data["subtasks"][1]["constraints"][0].pop("text")
     place = compile_plan(data, CATALOG, SCENE).subtasks[1]
     assert place.clauses[0].words.endswith("(between 5 and 8 s from task start)")
-    assert place.clauses[3].words == "avoid stove by 0.05 m"
+    assert place.clauses[1].words == "between 5 and 8 s"
+    assert place.clauses[4].words == "avoid stove by 0.05 m"
 
 
 def test_channels_map_to_predicate_instances() -> None:
@@ -70,8 +74,10 @@ def test_channels_map_to_predicate_instances() -> None:
     assert dict(place.channels) == {
         "at_offset.red_cube.pink_mug": instance(
             "at_offset", subject="red_cube", reference="pink_mug", offset=(-0.08, 0, 0),
-            tolerance=0.02, planar=True),
+            tolerance=0.01, planar=True),
+        "set_down.red_cube": instance("set_down", object="red_cube"),
         "released.red_cube": instance("released", object="red_cube"),
+        "holding.red_cube": instance("holding", object="red_cube"),
         "carry_clear": instance(
             "carry_clear", entities=("green_cube", "blue_cube", "white_bowl", "blue_bowl", "plate"),
             clearance=0.01),
@@ -93,35 +99,46 @@ def test_second_instance_of_a_predicate_gets_a_suffix() -> None:
 def test_formula_at_shifts_task_anchored_windows_only() -> None:
     pick, place = compiled("01_red_cube_left_of_mug.json").subtasks
     assert str(place.formula_at(150)) == (
-        "F[100,250]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
+        "F[100,250]((at_offset.red_cube.pink_mug >= 0) & (set_down.red_cube >= 0) & "
+        "(released.red_cube >= 0)) & G[0,99](holding.red_cube >= 0) & "
         "G[0,250](carry_clear >= 0) & G[0,250](clear_of.red_cube.pink_mug >= 0) & "
         "G[0,250](avoid.stove >= 0)"
     )
     assert str(place.formula_at(300)) == (
-        "F[0,100]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
+        "F[0,100]((at_offset.red_cube.pink_mug >= 0) & (set_down.red_cube >= 0) & "
+        "(released.red_cube >= 0)) & true & "
         "G[0,100](carry_clear >= 0) & G[0,100](clear_of.red_cube.pink_mug >= 0) & "
         "G[0,100](avoid.stove >= 0)"
     )
     late = place.formula_at(401)
-    assert late.args == (Not(TRUE), TRUE, TRUE, TRUE)
+    assert late.args == (Not(TRUE), TRUE, TRUE, TRUE, TRUE)
     assert pick.formula_at(500) == pick.formula  # subtask-anchored: unchanged
     with pytest.raises(ValueError, match="start_step must be >= 0"):
         place.formula_at(-1)
 
 
-def test_not_before_forbids_early_goal() -> None:
+def test_not_before_keeps_the_object_held_until_the_window_opens() -> None:
+    # a placement completes when it lets go: not before the window, so the object stays held
     place = compiled("10_no_sooner_no_later.json").subtasks[1]
     assert (place.window.lo, place.window.hi) == (200, 500)
     nb = place.clauses[1]
     assert nb.kind == "not_before"
-    assert str(nb.formula) == (
-        "G[0,199](!((at_offset.red_cube.blue_bowl >= 0) & (released.red_cube >= 0)))")
+    assert str(nb.formula) == "G[0,199](holding.red_cube >= 0)"
+    assert nb.reading == "red_cube still held, not released, before 4 s from task start"
+
+
+def test_time_window_start_forbids_an_early_arrival_of_a_reach() -> None:
+    # a reach (no release) completes when it arrives: not before the window opens
+    pick = compiled("12_pick_and_hold_in_window.json").subtasks[0]
+    assert str(pick.clauses[1].formula) == (
+        "G[0,49](!((holding.blue_cube >= 0) & (lifted.blue_cube >= 0)))")
 
 
 def test_hold_for_and_subtask_anchor() -> None:
     pick = compiled("12_pick_and_hold_in_window.json").subtasks[0]
     assert str(pick.formula) == (
-        "F[50,200](G[0,25]((holding.blue_cube >= 0) & (lifted.blue_cube >= 0)))")
+        "F[50,200](G[0,25]((holding.blue_cube >= 0) & (lifted.blue_cube >= 0))) & "
+        "G[0,49](!((holding.blue_cube >= 0) & (lifted.blue_cube >= 0)))")
     assert pick.window.anchor == "subtask" and pick.window.hold == 25
     assert pick.executor == "mpc"  # override of the skill's default "policy"
 
@@ -136,11 +153,14 @@ def test_goal_position_override_replaces_spatial_goal() -> None:
 
 def test_place_in_goal_region_uses_in_region() -> None:
     place = compiled("07_place_mug_on_plate_then_tray.json").subtasks[1]
-    assert set(place.channels) == {"in_region.green_cube.tray", "released.green_cube",
-                                   "carry_clear", "carry_clear.v2"}
-    # the second transport guard brings the object in over the tray's rim
-    assert place.channels["carry_clear.v2"] == instance(
-        "carry_clear", entities=("tray",), clearance=0.0)
+    assert set(place.channels) == {"in_region.green_cube.tray", "set_down.green_cube.tray",
+                                   "released.green_cube", "carry_clear", "enter_from_above.tray"}
+    # the second transport guard brings the object in over the tray's rim and down through
+    # its opening onto the floor, where it is set down
+    assert place.channels["enter_from_above.tray"] == instance(
+        "enter_from_above", entity="tray", opening=0.06)
+    assert place.channels["set_down.green_cube.tray"] == instance(
+        "set_down", object="green_cube", support="tray", rest=0.005)
 
 
 def test_safe_height_exempts_own_objects() -> None:
@@ -267,7 +287,8 @@ def test_clause_readings_paraphrase_the_formula() -> None:
     place = compiled("01_red_cube_left_of_mug.json").subtasks[1]
     assert [c.reading for c in place.clauses] == [
         "at some time in 5..8 s from task start: red_cube at pink_mug + (-0.08, 0, 0) m and "
-        "red_cube released",
+        "red_cube set down on the table and red_cube released",
+        "red_cube still held, not released, before 5 s from task start",
         "throughout 0..8 s from task start: the carried object passes beside or above the "
         "other objects",
         "throughout 0..8 s from task start: red_cube clear of pink_mug",

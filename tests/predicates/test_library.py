@@ -37,6 +37,9 @@ INSTANCES = {
     "gripper_open": instance("gripper_open", min_width=0.07),
     "speed_below": instance("speed_below", limit=0.2),
     "hold_still": instance("hold_still", tolerance=0.01),
+    "set_down": instance("set_down", object="red_cube", support="white_bowl", rest=0.005,
+                         height=0.9),
+    "enter_from_above": instance("enter_from_above", entity="white_bowl", opening=0.065),
 }
 
 
@@ -230,3 +233,46 @@ def test_describe_mentions_units() -> None:
     text = get_predicate("avoid").describe()
     assert text.startswith("avoid(obstacle: entity, margin: length = 0.05)")
     assert "m" in text
+
+
+def test_set_down_measures_the_object_bottom_above_its_resting_surface() -> None:
+    cube = SCENE.get("red_cube")
+    half = 0.5 * cube.geometry.height
+    table = SCENE.platform.table_height
+    on_table = instance("set_down", object="red_cube")
+    # held 8 mm above the table: inside the 1.5 cm default, with 7 mm to spare
+    assert float(on_table.evaluate(_one((0.0, 0.3, table + half + 0.008), held="red_cube"),
+                                   SCENE)) == pytest.approx(0.007, abs=1e-9)
+    # held at a 6 cm carry height: 4.5 cm too high
+    assert float(on_table.evaluate(_one((0.0, 0.3, table + half + 0.06), held="red_cube"),
+                                   SCENE)) == pytest.approx(-0.045, abs=1e-9)
+    # not held: the object's own pose counts (resting on the table: the whole height)
+    assert float(on_table.evaluate(_one((0.0, 0.3, 0.3)), SCENE)) == pytest.approx(
+        0.015 - abs(cube.position[2] - half - table), abs=1e-9)
+    bowl = SCENE.get("white_bowl")
+    floor = bowl.position[2] - 0.5 * bowl.geometry.height + 0.005
+    into = instance("set_down", object="red_cube", support="white_bowl", rest=0.005)
+    assert into.stem() == "set_down.red_cube.white_bowl"
+    assert on_table.stem() == "set_down.red_cube" and on_table.entities() == ("red_cube",)
+    at = (bowl.position[0], bowl.position[1], floor + half + 0.004)
+    assert float(into.evaluate(_one(at, held="red_cube"), SCENE)) == pytest.approx(0.011, abs=1e-9)
+
+
+def test_enter_from_above_allows_the_opening_and_refuses_the_wall() -> None:
+    bowl = SCENE.get("white_bowl")
+    cube = SCENE.get("red_cube").geometry
+    inst = instance("enter_from_above", entity="white_bowl", opening=0.065)
+    cx, cy, cz = bowl.position
+    low = cz  # the cube's centre at the bowl's mid-height: its bottom is below the rim
+    # centred over the floor, low: inside the opening
+    assert float(inst.evaluate(_one((cx, cy, low), held="red_cube"), SCENE)) == pytest.approx(
+        0.065 - cube.radius, abs=1e-5)
+    # at the wall, low: neither over, beside nor inside
+    wall = (cx + bowl.geometry.radius, cy, low)
+    assert float(inst.evaluate(_one(wall, held="red_cube"), SCENE)) < 0
+    # over the wall with the bottom above the rim
+    high = (cx + bowl.geometry.radius, cy, bowl.top + 0.5 * cube.height + 0.01)
+    assert float(inst.evaluate(_one(high, held="red_cube"), SCENE)) == pytest.approx(0.01, abs=1e-5)
+    # beside the bowl, low
+    out = (cx + bowl.geometry.radius + cube.radius + 0.02, cy, low)
+    assert float(inst.evaluate(_one(out, held="red_cube"), SCENE)) == pytest.approx(0.02, abs=1e-5)

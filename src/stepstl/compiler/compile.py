@@ -11,7 +11,10 @@ For each subtask:
 3. The goal clause is ``F[a,b](goal)``, ``F[a,b](G[0,h](goal))`` when it must hold ``h``
    (``hold_for``, or the skill's own hold), or ``F[0,s](G[0,d](goal))`` for maintaining
    skills (``s`` = ``SETTLE_S``, the time to come to rest).
-4. ``not_before`` adds ``G[0,a-1](!goal)``. Guards (the skill's invariants) and the local and
+4. A window that opens at ``a > 0`` (``time_window`` or ``not_before``) puts the completion
+   event after it (docs/timing.md): ``G[0,a-1](holding.<object> >= 0)`` when the skill
+   completes by letting go (place, stack: the object stays held until the window opens),
+   else ``G[0,a-1](!goal)``. Guards (the skill's invariants) and the local and
    global ``avoid``, ``safe_height`` and ``speed_limit`` constraints become ``G[0,T](...)`` with
    ``T = b + h``, on the same clock as the goal window.
 
@@ -143,11 +146,21 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
         reading = f"at some time in {window.lo_s:g}..{window.hi_s:g} {clock}{held}: {what}"
     clauses.append(Clause("goal", goal_formula, anchor, timing_source if timing else rs.path,
                           goal_words, "skill", reading))
-    for c in by_kind.get("not_before", []):
-        if lo > 0 and not window.empty:
-            clauses.append(Clause("not_before", Always(Not(goal_phi), 0, lo - 1), anchor, c.path,
-                                  c.text or f"not before {c.values['after']:g} s", c.scope,
-                                  f"never before {window.lo_s:g} {clock}: {what}"))
+    early = [c for c in rs.constraints if c.kind in ("time_window", "not_before")]
+    if early and lo > 0 and not window.empty:
+        # the window's opening is a not-before on the completion event (docs/timing.md): a
+        # release (place, stack) waits for it with the object held; a reach does not arrive
+        c = max(early, key=lambda c: c.values.get("after", c.values.get("start", 0.0)))
+        event = _release_event(goal, channels)
+        if event is not None:
+            held, obj = event
+            phi, reading = held, f"{obj} still held, not released, before {window.lo_s:g} {clock}"
+        else:
+            phi, reading = Not(goal_phi), f"never before {window.lo_s:g} {clock}: {what}"
+        words = c.text or (f"not before {c.values['after']:g} s" if c.kind == "not_before"
+                           else f"between {c.values['start']:g} and {c.values['end']:g} s")
+        clauses.append(Clause("not_before", Always(phi, 0, lo - 1), anchor, c.path, words,
+                              c.scope, reading))
     span = max(end, 0)
     for a in goal.guards:
         clauses.append(Clause("guard", Always(signal(channels.name(a.instance)) >= 0, 0, span),
@@ -166,6 +179,16 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
         params=params, window=window, clauses=tuple(clauses), channels=channels.items,
         motion=_motion(rs, goal, override, scene), source=rs.path, dt=dt,
     )
+
+
+def _release_event(goal: SkillGoal, channels: _Channels) -> tuple[Formula, str] | None:
+    """``(holding.<object> >= 0, object)`` when the skill's completion event is letting go of
+    the object (its goal has a ``released`` condition), else None."""
+    for a in goal.conditions:
+        if a.instance.predicate == "released":
+            obj = a.instance.kwargs["object"]
+            return signal(channels.name(instance("holding", object=obj))) >= 0, obj
+    return None
 
 
 def _window(rs: ResolvedSubtask, by_kind: dict[str, list[ResolvedConstraint]], dt: float) -> Window:

@@ -188,7 +188,7 @@ class PredicateInstance:
         """Entity names the instance reads (the end effector excluded)."""
         out: list[str] = []
         for spec, (_, value) in zip(self.definition.params, self.params):
-            if spec.kind in ("entity", "subject") and value != END_EFFECTOR:
+            if spec.kind in ("entity", "subject") and value not in (END_EFFECTOR, None):
                 out.append(value)
             elif spec.kind == "entities":
                 out.extend(value)
@@ -198,7 +198,7 @@ class PredicateInstance:
         """Readable channel name: predicate name and the entity-valued parameters, dotted."""
         parts = [self.predicate]
         for spec, (_, value) in zip(self.definition.params, self.params):
-            if spec.kind in ("entity", "subject"):
+            if spec.kind in ("entity", "subject") and value is not None:
                 parts.append(value)
         return ".".join(parts)
 
@@ -413,8 +413,9 @@ def _clear_of(ops, state, scene, *, subject, entity, margin):
                     _footprint(subject, scene) + margin)
 
 
-#: Gap the carried object keeps above the table during a transport, m.
-TABLE_CLEARANCE = 0.005
+#: Gap the carried object keeps above the table during a transport, m (small: a placement on
+#: the table sets the object down to within ``set_down``'s height of it).
+TABLE_CLEARANCE = 0.003
 #: Slope of carry_clear's zone edge: beside an entity counts only beyond this fraction of the
 #: height still missing to be over it.
 CHAMFER = 0.5
@@ -428,7 +429,7 @@ CHAMFER = 0.5
     "with circumscribed footprint radii (a turned cube's corners, the fingers beside it), and "
     "its bottom stays 5 mm above the table (m); the bottom "
     "is the object's or the fingertips' (Platform.finger_depth), whichever is lower; "
-    "+clearance while nothing is held. The place and stack "
+    "+clearance while nothing is held. (The 5 mm is TABLE_CLEARANCE, 3 mm.) The place and stack "
     "skills guard their transport with it, so the carried object is not swept through others.",
     (
         ParamSpec("entities", "entities", "entities to pass beside or above", required=True),
@@ -461,6 +462,65 @@ def _carry_clear(ops, state, scene, *, entities, clearance, overlap):
         m = ops.maximum(over, beside + CHAMFER * ops.minimum(over, ops.zeros_like(over)))
         out = ops.minimum(out, m)
     return out
+
+
+@_register(
+    "enter_from_above",
+    "The held object enters a receptacle (bowl, tray, mug) through its opening, not its wall: "
+    "max(over, beside, inside) with over = bottom(held) - top(entity), beside = |p_held - c|_xy "
+    "- r(entity) - r(held) and inside = opening - r(held) - |p_held - c|_xy (m): above the rim, "
+    "beside the receptacle, or with its whole footprint inside the opening, where it may come "
+    "down to the floor; +opening while nothing is held. The place skill guards a placement into "
+    "a receptacle with it, so the object is set down on the floor instead of dropped from the rim.",
+    (
+        ParamSpec("entity", "entity", "the receptacle", required=True),
+        ParamSpec("opening", "length", "radius of the opening inside the walls, m", required=True),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _enter_from_above(ops, state, scene, *, entity, opening):
+    like = state.ee_position
+    if state.held is None:
+        return ops.const(opening, like) + ops.zeros_like(state.gripper_width)
+    held = scene.get(state.held)
+    ent = scene.get(entity)
+    p = _position(ops, held.name, state, scene)
+    bottom = p[..., 2] - ops.const(0.5 * held.geometry.height, like[..., 2])
+    over = bottom - ops.const(ent.top, like[..., 2])
+    beside = _outside(ops, p, ent, held.geometry.radius)
+    inside = ops.const(opening - held.geometry.radius, like[..., 2]) - _dist_xy(
+        ops, p, ops.const(ent.position, p))
+    return ops.maximum(ops.maximum(over, beside), inside)
+
+
+@_register(
+    "set_down",
+    "The object is down on its support, not held in the air above it: height - |bottom(object) "
+    "- level| (m), where level is the table top, or with a support entity its bottom plus rest "
+    "(a bowl's floor, a plate's top). Held or not, the object's own bottom counts, so the margin "
+    "is positive while it is lowered to within height of the support and once it rests there. "
+    "The place skill's goal has it, so the gripper opens close to the support instead of "
+    "dropping the object from the carry height.",
+    (
+        ParamSpec("object", "entity", "the object to set down", required=True),
+        ParamSpec("support", "entity", "what it is set on; unbound: the table", None),
+        ParamSpec("rest", "length", "with a support: height of the resting surface above the "
+                  "support's bottom, m", 0.0),
+        ParamSpec("height", "length", "largest gap (or overlap) between the object's bottom and "
+                  "the resting surface, m", 0.015),
+    ),
+    ("ee_position", "held", "poses"),
+)
+def _set_down(ops, state, scene, *, object, support, rest, height):  # noqa: A002
+    like = state.ee_position
+    if support is None:
+        level = scene.platform.table_height
+    else:
+        sup = scene.get(support)
+        level = sup.position[2] - 0.5 * sup.geometry.height + rest
+    p = _position(ops, object, state, scene)
+    bottom = p[..., 2] - ops.const(0.5 * scene.get(object).geometry.height, like[..., 2])
+    return ops.const(height, like[..., 2]) - ops.abs(bottom - ops.const(level, like[..., 2]))
 
 
 @_register(

@@ -145,6 +145,9 @@ class MpcExecutor:
         self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
         self._gripper = None
         self._still = 0  # control steps in a row the commanded speed has been ~0
+        self._release_from = release_from(formula, subtask)
+        self._depart = True  # until the open gripper has risen clear of what it let go of
+        self._depart_steps = 0
 
     def _signals(self, subtask: PlanSubtask, scene: Scene | None, state: RobotState | None):
         import torch
@@ -193,13 +196,20 @@ class MpcExecutor:
         signals = self._signals(subtask, scene, state)
         result = self._mpc.solve(x, signals=signals)
         limit = self._speed_limit(subtask)
-        if limit is not None:
+        rise = self._departure(scene, state)
+        if rise is not None:
+            # a vertical departure first: the fingers come up out of a bowl or from beside the
+            # object just set down before the plan's sideways motion can catch either
+            acts = np.asarray(result.actions, float).copy()
+            acts[0, :3] = (0.0, 0.0, rise if limit is None else min(rise, limit))
+            result = self._replaced(result, x, signals, acts)
+        elif limit is not None:
             result = self._capped(result, x, signals, limit)
         self._mpc.commit(result)
         self.last = result
         self.solve_times.append(result.solve_time_s)
         yaw_rate, aligned = self._yaw_rate(scene, state, subtask)
-        width = self._gripper_width(scene, state, subtask, aligned)
+        width = self._gripper_width(scene, state, subtask, aligned, step)
         self.yaw += yaw_rate * self.dt
         v = np.asarray(result.action, float)[:3]
         target = self._pick_target(state, subtask)
@@ -233,6 +243,12 @@ class MpcExecutor:
         if not over.any():
             return result
         acts[over, :3] *= (limit / speed[over])[:, None]
+        return self._replaced(result, x, signals, acts)
+
+    def _replaced(self, result, x: np.ndarray, signals, acts: np.ndarray):
+        """``result`` with the plan ``acts`` ``(H, m)``: its rollout and current sample."""
+        import torch
+
         with torch.no_grad():
             a = torch.as_tensor(acts, dtype=torch.float64)[None]
             states = self._mpc.dynamics.rollout(torch.as_tensor(x, dtype=torch.float64)[None], a)
@@ -240,6 +256,39 @@ class MpcExecutor:
         sample = {n: float(v[0, 0]) for n, v in now.items() if n in result.sample}
         return replace(result, action=acts[0].copy(), actions=acts,
                        states=states[0].numpy(), sample=sample)
+
+    #: clearance the fingertips rise to above what they let go of before moving sideways, m
+    DEPART_CLEARANCE = 0.015
+    #: longest departure, control steps (beside something taller than the arm can rise over)
+    DEPART_MAX_STEPS = 40
+
+    def _departure(self, scene: Scene, state: RobotState) -> float | None:
+        """Upward speed while the open, empty gripper still has to rise (None: done).
+
+        The departure lasts from the subtask start until the fingertips are
+        ``DEPART_CLEARANCE`` above every entity whose footprint they are over or beside (the
+        object just released, the bowl it is in); it never starts again in the subtask.
+        """
+        if not self._depart:
+            return None
+        self._depart_steps += 1
+        if self._depart_steps > self.DEPART_MAX_STEPS:
+            self._depart = False
+            return None
+        open_w = float(scene.platform.gripper_max_width)
+        if state.held is not None or float(np.asarray(state.gripper_width)) < 0.5 * open_w:
+            self._depart = False
+            return None
+        p = np.asarray(state.ee_position, float).reshape(3)
+        tips = p[2] - scene.platform.finger_depth
+        reach = 0.5 * open_w + 0.01  # the open jaws and their pads
+        need = max((e.top for e in scene.entities if e.geometry.height > 0
+                    and math.hypot(p[0] - e.position[0], p[1] - e.position[1])
+                    < e.geometry.radius + reach), default=-math.inf)
+        if tips >= need + self.DEPART_CLEARANCE:
+            self._depart = False
+            return None
+        return self.SPEED_FRACTION * self.config.v_max
 
     def _model_for(self, subtask: PlanSubtask):
         """The planning model: under a speed limit, a per-axis bound whose diagonal stays under
@@ -294,9 +343,10 @@ class MpcExecutor:
         return rate, 0.05 - abs(err)
 
     def _gripper_width(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
-                       aligned: float = 0.0) -> float:
+                       aligned: float = 0.0, step: int = 0) -> float:
         """The skill's discrete gripper action: close on the object to pick once within
-        ``grasp_distance`` of it; open to release once every other goal channel holds."""
+        ``grasp_distance`` of it; open to release once every other goal channel holds and the
+        subtask's ``not_before`` hold (``step`` is the local step) is over."""
         from stepstl.control import GripperState, gripper_command
 
         open_w = float(scene.platform.gripper_max_width)
@@ -324,6 +374,9 @@ class MpcExecutor:
                     # the arm has settled with the placement holding, if by less than the
                     # release margin (another clause is the bottleneck): let go where it is
                     least = max(least, self.config.release_margin)
+                if step < self._release_from:
+                    # the timing's completion event is the release: not before the window opens
+                    least = -math.inf
                 current = gripper_command(current, GripperState.OPEN,
                                           least - self.config.release_margin)
         self._gripper = 0.0 if current is GripperState.CLOSED else open_w
@@ -333,6 +386,23 @@ class MpcExecutor:
 #: Clause kinds whose invariants (``G``) the MPC plans with a safety margin in the formula: the
 #: user's constraints (the skills' guards get it on predicted samples, see guard_channels).
 INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit")
+
+
+def release_from(formula: Formula, subtask: PlanSubtask) -> int:
+    """The first local step at which the subtask may let go of what it holds: after every
+    ``not_before`` clause that keeps it held (``G[0,a-1](holding.<object> >= 0)``, on the
+    subtask's clock in ``formula``), else 0."""
+    parts = formula.args if len(subtask.clauses) > 1 and isinstance(formula, And) else (formula,)
+    if len(parts) != len(subtask.clauses):
+        return 0
+    first = 0
+    for part, clause in zip(parts, subtask.clauses):
+        if clause.kind != "not_before" or not isinstance(part, Always):
+            continue
+        held = [n for n in part.signals() if subtask.channels[n].predicate == "holding"]
+        if held:
+            first = max(first, int(part.hi) + 1)
+    return first
 
 
 def guard_channels(subtask: PlanSubtask) -> tuple[str, ...]:

@@ -371,13 +371,43 @@ def _carry_guard(scene: Scene, own: set[str]) -> tuple[Atom, ...]:
                  "the carried object passes beside or above the other objects"),)
 
 
+#: Categories of receptacles: hollow, with a floor WALL above their bottom and walls around it.
+RECEPTACLES = ("bowl", "mug", "tray", "chest")
+#: Floor and wall thickness assumed for a receptacle, m (the simulator's are 5 mm or more).
+WALL = 0.005
+
+
+def _support(params: Mapping[str, Any], scene: Scene) -> tuple[str | None, float, float | None]:
+    """What a placement sets the object down on: ``(support, rest, opening)``.
+
+    ``support`` is the reference when the target lies over its footprint and it is a support or
+    goal region with a height (None: the table); ``rest`` is the resting surface's height above
+    the support's bottom (a solid support's top, a receptacle's floor); ``opening`` is the
+    radius inside a receptacle's walls when the object fits through it (None otherwise: it is
+    set on the rim level, as on a solid support).
+    """
+    obj, ref, off = params["object"], params["reference"], params["offset"]
+    target = scene.get(ref)
+    if not (target.role in (Role.SUPPORT, Role.GOAL_REGION) and target.geometry.height > 0
+            and math.hypot(off[0], off[1]) < target.geometry.radius):
+        return None, 0.0, None
+    opening = round(target.geometry.inner_radius - WALL, 6)
+    hollow = target.label.category in RECEPTACLES or target.role is Role.GOAL_REGION
+    if hollow and opening - scene.get(obj).geometry.radius > WALL:
+        return ref, WALL, opening
+    return ref, target.geometry.height, None
+
+
 def _place_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
     obj, ref, off = params["object"], params["reference"], params["offset"]
     guards = _carry_guard(scene, {obj, ref})
-    target = scene.get(ref)
-    if (target.role in (Role.SUPPORT, Role.GOAL_REGION) and target.geometry.height > 0
-            and math.hypot(off[0], off[1]) < target.geometry.radius):
-        # set down onto or into it: come in over its rim, not through its side
+    support, rest, opening = _support(params, scene)
+    if opening is not None:
+        # into a receptacle: over the rim, then down through the opening onto the floor
+        guards += (Atom(instance("enter_from_above", entity=ref, opening=opening),
+                        f"the carried object enters {ref} from above"),)
+    elif support is not None:
+        # set down onto it: come in over its rim, not through its side
         guards += (Atom(instance("carry_clear", entities=(ref,), clearance=0.0),
                         f"the carried object comes in over the rim of {ref}"),)
     # Set beside the reference (the target's footprint clear of it): the object must not be
@@ -387,10 +417,12 @@ def _place_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
         margin = min(BESIDE_MARGIN, 0.5 * gap)
         guards += (Atom(instance("clear_of", subject=obj, entity=ref, margin=margin),
                         f"{obj} clear of {ref}"),)
+    down = Atom(instance("set_down", object=obj, support=support, rest=rest),
+                f"{obj} set down on {support or 'the table'}")
     return SkillGoal(
         obj,
         spatial=(_placement(params, scene, "reference"),),
-        conditions=(Atom(instance("released", object=obj), f"{obj} released"),),
+        conditions=(down, Atom(instance("released", object=obj), f"{obj} released")),
         guards=guards,
     )
 
@@ -465,6 +497,11 @@ def _home_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
 _OBJ = (Role.MANIPULATED,)
 _ZERO = (0.0, 0.0, 0.0)
 _TOL = SkillParam("tolerance", "length", "allowed distance from the goal, m", False, 0.02)
+#: A placement's tolerance: the release waits until the object is within half of it
+#: (MpcExecutorConfig.release_margin), so it lands about 5 mm from the target at most.
+_PLACE_TOL = SkillParam("tolerance", "length", "allowed distance of the object's centre from "
+                        "the target, m (tight by default: \"8 cm left of\" means 8 cm)",
+                        False, 0.01)
 _NO_GOAL_OVERRIDE = tuple(k for k in ALL_CONSTRAINTS if k != "goal_position")
 
 DEFAULT_SKILLS: tuple[SkillDef, ...] = (
@@ -499,11 +536,12 @@ DEFAULT_SKILLS: tuple[SkillDef, ...] = (
             SkillParam("reference", "entity", "entity the placement is relative to"),
             SkillParam("offset", "offset", "where, relative to the reference centre, m "
                        "(\"8 cm left of\" is [-0.08, 0, 0])", False, _ZERO),
-            _TOL,
+            _PLACE_TOL,
         ),
         ALL_CONSTRAINTS, "mpc", 6.0,
-        "F[0,T]((at_offset.<object>.<reference> >= 0) & (released.<object> >= 0)); "
-        "in_region.<object>.<reference> for a goal_region with zero offset",
+        "F[0,T]((at_offset.<object>.<reference> >= 0) & (set_down.<object> >= 0) & "
+        "(released.<object> >= 0)); in_region.<object>.<reference> for a goal_region with zero "
+        "offset; set_down.<object>.<reference> when it is set on or into the reference",
         _place_goal, _placed_target("reference"),
     ),
     SkillDef(
