@@ -82,3 +82,21 @@ def test_no_departure_while_holding_or_from_high_up() -> None:
     ex.start(pick, pick.formula, {})
     home = RobotState(np.array(SCENE.platform.home, float), np.zeros(3), np.array(OPEN))
     assert ex._departure(SCENE, home) is None
+
+
+def test_pick_turns_the_jaws_away_from_a_neighbour_on_their_axis() -> None:
+    pick = plan("14_sort_cubes_into_bowls.json").subtasks[0]  # pick up the red cube
+    Pose = type(SCENE.get("red_cube").pose)
+    yaw = 0.3
+    period = np.pi / 2
+    ex = MpcExecutor()
+    ex.start(pick, pick.formula, {})
+    # open space (the mug 7 cm behind, the green cube moved away): the face-aligned yaw
+    # nearest the tool's (home yaw 0)
+    red = Pose((0.0, 0.30, 0.02), yaw)
+    alone = SCENE.with_poses({"red_cube": red, "green_cube": Pose((-0.2, 0.45, 0.02))})
+    assert ex._jaw_turns(alone, "red_cube", yaw, period) == 0
+    # a cube 6 cm along that jaw axis: the open fingers (5.2 cm out) would land on it
+    crowded = alone.with_poses({"green_cube": Pose((0.06 * np.cos(yaw), 0.30 + 0.06 * np.sin(yaw),
+                                                    0.02))})
+    assert ex._jaw_turns(crowded, "red_cube", yaw, period) == -1  # -90 degrees: the nearer way

@@ -148,6 +148,7 @@ class MpcExecutor:
         self._release_from = release_from(formula, subtask)
         self._depart = True  # until the open gripper has risen clear of what it let go of
         self._depart_steps = 0
+        self._jaw = None  # (object, quarter turns) of the pick's jaw axis, chosen once
 
     def _signals(self, subtask: PlanSubtask, scene: Scene | None, state: RobotState | None):
         import torch
@@ -330,6 +331,16 @@ class MpcExecutor:
         if obj is not None:
             period = math.pi / 2 if scene.get(obj).geometry.shape == "box" else 2 * math.pi
             oyaw = scene.get(obj).pose.yaw
+            if period < math.pi:
+                # of the two jaw axes along the faces, the one whose open fingers land
+                # clear of the neighbours, chosen once (as turns of the object's own yaw)
+                if self._jaw is None or self._jaw[0] != obj:
+                    self._jaw = (obj, self._jaw_turns(scene, obj, oyaw, period))
+                target = oyaw + self._jaw[1] * period
+                err = target - self.yaw
+                rate = float(np.clip(err / self.dt, -self.config.yaw_rate,
+                                     self.config.yaw_rate))
+                return rate, 0.05 - abs(err)
         else:
             m = subtask.motion
             if (m is None or m.reference is None or state.held is None
@@ -341,6 +352,32 @@ class MpcExecutor:
         err = target - self.yaw
         rate = float(np.clip(err / self.dt, -self.config.yaw_rate, self.config.yaw_rate))
         return rate, 0.05 - abs(err)
+
+    #: the other jaw axis is taken when its fingers clear the neighbours by this much more, m
+    JAW_PREFERENCE = 0.01
+
+    def _jaw_turns(self, scene: Scene, obj: str, oyaw: float, period: float) -> int:
+        """Quarter turns from the object's yaw to the tool yaw that picks it: the face-aligned
+        yaw nearest the tool's, unless the open fingers would land on (or by) a neighbour
+        there and the other axis clears them by ``JAW_PREFERENCE`` more."""
+        near = round((self.yaw - oyaw) / period)
+        c = np.asarray(scene.get(obj).position, float)
+        reach = 0.5 * float(scene.platform.gripper_max_width) + 0.01  # open jaw + its pad
+
+        def clearance(turns: int) -> float:
+            a = oyaw + turns * period
+            u = np.array([math.cos(a), math.sin(a)])
+            tips = (c[:2] + reach * u, c[:2] - reach * u)
+            gaps = [math.hypot(*(t - np.asarray(e.position[:2]))) - e.geometry.radius
+                    for e in scene.entities if e.name != obj and e.geometry.height > 0
+                    for t in tips]
+            return min(gaps, default=math.inf)
+
+        here, other = clearance(near), clearance(near + 1)
+        if other > here + self.JAW_PREFERENCE and here < 0.02:
+            # the other axis, turning the shorter way round to it
+            return min((near + 1, near - 1), key=lambda k: abs(oyaw + k * period - self.yaw))
+        return near
 
     def _gripper_width(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
                        aligned: float = 0.0, step: int = 0) -> float:
