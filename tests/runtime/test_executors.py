@@ -100,3 +100,34 @@ def test_pick_turns_the_jaws_away_from_a_neighbour_on_their_axis() -> None:
     crowded = alone.with_poses({"green_cube": Pose((0.06 * np.cos(yaw), 0.30 + 0.06 * np.sin(yaw),
                                                     0.02))})
     assert ex._jaw_turns(crowded, "red_cube", yaw, period) == -1  # -90 degrees: the nearer way
+
+
+def test_a_carry_stalled_behind_the_reference_detours_round_it() -> None:
+    # the cube carried from the right toward "8 cm left of the mug", pressed on the mug's
+    # clear_of boundary: after STALL_STEPS without progress the executor goes round the mug
+    place = plan("01_red_cube_left_of_mug.json").subtasks[1]
+    ex = MpcExecutor()
+    ex.start(place, place.formula_at(300), {})
+    mug = np.asarray(SCENE.get("pink_mug").position, float)
+    gap = SCENE.get("pink_mug").geometry.radius + SCENE.get("red_cube").geometry.radius + 0.004
+    x = mug + [gap, 0.0, 0.03]
+    state = held_at(x)
+    steps = [ex._detour(SCENE, state, place, x) for _ in range(ex.STALL_STEPS + 1)]
+    assert all(v is None for v in steps[:-1])
+    v = steps[-1]
+    assert v is not None and abs(v[0]) < 1e-9  # tangent to the mug: along y, not into it
+    assert np.linalg.norm(v) == pytest.approx(ex.DETOUR_SPEED * ex.config.v_max)
+    # it lasts DETOUR_STEPS, then the MPC has the arm again
+    follow = [ex._detour(SCENE, state, place, x) for _ in range(ex.DETOUR_STEPS - 1)]
+    assert all(f is not None and np.allclose(f, v) for f in follow)
+    assert ex._detour(SCENE, state, place, x) is None
+
+
+def test_no_detour_while_the_carry_makes_progress() -> None:
+    place = plan("01_red_cube_left_of_mug.json").subtasks[1]
+    ex = MpcExecutor()
+    ex.start(place, place.formula_at(300), {})
+    mug = np.asarray(SCENE.get("pink_mug").position, float)
+    for k in range(60):
+        x = mug + [0.25 - 0.004 * k, -0.1, 0.03]  # 4 mm a step toward the target
+        assert ex._detour(SCENE, held_at(x), place, x) is None

@@ -152,6 +152,7 @@ def _run(args: argparse.Namespace) -> int:
     from stepstl.errors import SpecError
     from stepstl.planner import PlanRequest
     from stepstl.runtime import Replanner
+    from stepstl.runtime.start import leave_start_zones
     from stepstl.sim import make_env
     from stepstl.spec import format_issues
 
@@ -168,8 +169,14 @@ def _run(args: argparse.Namespace) -> int:
         request = PlanRequest(args.instruction, scene)
         spec = planner.plan(request)
         plan = compile_plan(spec, request.catalog, scene)
+        # a start pose inside a keep-out zone: reported now, and the plan leaves it first
+        spec, started = leave_start_zones(spec, plan, scene, env.robot_state(), request.catalog)
+        if started:
+            plan = compile_plan(spec, request.catalog, scene)
         issues = check_consistency(plan, scene)
         print(f"instruction: {args.instruction}")
+        for v in started:
+            print(f"start state: {v.text()}")
         print(f"planner: {planner.name}")
         _print_formulas(plan)
         if issues:

@@ -20,6 +20,7 @@ a hand-back channel (a region reached) is non-negative.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -34,6 +35,7 @@ from stepstl.stl.ast import Always, And, Formula, Predicate
 from stepstl.world.scene import Scene
 from stepstl.world.state import RobotState
 
+log = logging.getLogger(__name__)
 
 @runtime_checkable
 class Executor(Protocol):
@@ -149,6 +151,9 @@ class MpcExecutor:
         self._depart = True  # until the open gripper has risen clear of what it let go of
         self._depart_steps = 0
         self._jaw = None  # (object, quarter turns) of the pick's jaw axis, chosen once
+        self._progress: list[float] = []  # distance to the target per step (stall detection)
+        self._detour_left = 0
+        self._detour_v = np.zeros(2)
 
     def _signals(self, subtask: PlanSubtask, scene: Scene | None, state: RobotState | None):
         import torch
@@ -198,7 +203,19 @@ class MpcExecutor:
         result = self._mpc.solve(x, signals=signals)
         limit = self._speed_limit(subtask)
         rise = self._departure(scene, state)
-        if rise is not None:
+        detour = None if rise is not None else self._detour(scene, state, subtask, x)
+        if detour is not None:
+            # stalled behind something the guards keep it out of: go round it (see _detour)
+            acts = np.asarray(result.actions, float).copy()
+            acts[0, :2] = detour
+            # and up, over what is beside the way round (the guards allow passing above)
+            acts[0, 2] = max(float(acts[0, 2]),
+                             0.5 * float(np.linalg.norm(detour)) if self._low(scene, state, x)
+                             else 0.0)
+            if limit is not None:
+                acts[0, :3] *= min(1.0, limit / max(float(np.linalg.norm(acts[0, :3])), 1e-9))
+            result = self._replaced(result, x, signals, acts)
+        elif rise is not None:
             # a vertical departure first: the fingers come up out of a bowl or from beside the
             # object just set down before the plan's sideways motion can catch either
             acts = np.asarray(result.actions, float).copy()
@@ -290,6 +307,87 @@ class MpcExecutor:
             self._depart = False
             return None
         return self.SPEED_FRACTION * self.config.v_max
+
+    #: a carry counts as stalled when its distance to the target has not shrunk by
+    #: STALL_PROGRESS over STALL_STEPS control steps (while farther than STALL_NEAR)
+    STALL_STEPS = 25
+    STALL_PROGRESS = 0.005
+    STALL_NEAR = 0.02
+    #: control steps a detour lasts, and its speed as a fraction of v_max
+    DETOUR_STEPS = 25
+    DETOUR_SPEED = 0.6
+
+    def _detour(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
+                x: np.ndarray) -> np.ndarray | None:
+        """A planar velocity ``(2,)`` round the entity that blocks a stalled move, or None.
+
+        The MPC is local: with the target straight behind an entity a guard keeps the carried
+        object out of (a cube to set left of a mug it approaches from the right), the plan
+        presses on the guard's boundary and stops. When the distance to the target has not
+        shrunk for ``STALL_STEPS``, the executor moves tangentially round the nearest entity
+        the moving body is beside, on the side that faces the target, for ``DETOUR_STEPS``;
+        then the MPC resumes from there.
+        """
+        m = subtask.motion
+        if m is None or m.reference is None:
+            return None
+        ref = scene.get(m.reference).position
+        target = np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
+        p = x[:2] + (np.asarray(state.held_offset, float)[:2] if state.held else 0.0)
+        d = float(np.linalg.norm(target - p))
+        if self._detour_left > 0:
+            self._detour_left -= 1
+            return self._detour_v
+        self._progress.append(d)
+        if len(self._progress) <= self.STALL_STEPS or d < self.STALL_NEAR:
+            return None
+        if self._progress[-self.STALL_STEPS - 1] - d >= self.STALL_PROGRESS:
+            return None
+        own = {m.moves, state.held}
+        body = (scene.get(state.held).geometry.radius if state.held
+                else scene.platform.ee_radius)
+        near = [(float(np.linalg.norm(p - np.asarray(e.position[:2]))) - e.geometry.radius
+                 - body, e) for e in scene.entities
+                if e.name not in own and e.geometry.height > 0]
+        near = [(gap, e) for gap, e in near if gap < 0.02]
+        if not near:
+            return None
+        _, block = min(near, key=lambda g: g[0])
+        out = p - np.asarray(block.position[:2])
+        out /= max(float(np.linalg.norm(out)), 1e-9)
+        tangent = np.array([-out[1], out[0]])
+        if float(tangent @ (target - p)) < 0:
+            tangent = -tangent
+        reach = self.DETOUR_STEPS * self.dt * self.DETOUR_SPEED * self.config.v_max
+
+        def room(t: np.ndarray) -> float:
+            """Least footprint gap to the others at the end of a detour along ``t``."""
+            q = p + reach * t
+            return min((float(np.linalg.norm(q - np.asarray(e.position[:2])))
+                        - e.geometry.radius - body for e in scene.entities
+                        if e.name not in own and e.name != block.name and e.geometry.height > 0),
+                       default=math.inf)
+
+        if room(tangent) < 0.0 and room(-tangent) > room(tangent):
+            tangent = -tangent  # the side toward the target is crowded: the other way round
+        self._detour_v = self.DETOUR_SPEED * self.config.v_max * tangent
+        self._detour_left = self.DETOUR_STEPS - 1
+        self._progress.clear()
+        log.debug("stalled %.3f m from the target beside %s: detour", d, block.name)
+        return self._detour_v
+
+    def _low(self, scene: Scene, state: RobotState, x: np.ndarray) -> bool:
+        """Whether the lowest point carried (or the fingertips) is under 2 cm above the tops
+        of the entities within 10 cm."""
+        tips = float(x[2]) - scene.platform.finger_depth
+        low = tips
+        if state.held is not None:
+            held = scene.get(state.held)
+            low = min(low, float(x[2] + state.held_offset[2]) - 0.5 * held.geometry.height)
+        tops = [e.top for e in scene.entities if e.name != state.held and e.geometry.height > 0
+                and math.hypot(x[0] - e.position[0], x[1] - e.position[1])
+                < e.geometry.radius + 0.1]
+        return bool(tops) and low < max(tops) + 0.02
 
     def _model_for(self, subtask: PlanSubtask):
         """The planning model: under a speed limit, a per-axis bound whose diagonal stays under
