@@ -115,12 +115,14 @@ def test_a_carry_stalled_behind_the_reference_detours_round_it() -> None:
     steps = [ex._detour(SCENE, state, place, x) for _ in range(ex.STALL_STEPS + 1)]
     assert all(v is None for v in steps[:-1])
     v = steps[-1]
-    assert v is not None and abs(v[0]) < 1e-9  # tangent to the mug: along y, not into it
+    # round the mug: along y (easing outward, in +x, this close to its boundary), not into it
+    assert v is not None and v[0] > 0 and abs(v[1]) >= 2 * v[0] - 1e-9
     assert np.linalg.norm(v) == pytest.approx(ex.DETOUR_SPEED * ex.config.v_max)
-    # it lasts DETOUR_STEPS, then the MPC has the arm again
-    follow = [ex._detour(SCENE, state, place, x) for _ in range(ex.DETOUR_STEPS - 1)]
-    assert all(f is not None and np.allclose(f, v) for f in follow)
-    assert ex._detour(SCENE, state, place, x) is None
+    # it goes on while the straight line to the target still crosses the mug ...
+    assert np.allclose(ex._detour(SCENE, state, place, x), v)
+    # ... and ends once the line passes clear of it: the MPC has the arm again
+    side = mug + [-0.07, 0.1, 0.03]  # behind the mug, the target (8 cm left) in a straight line
+    assert ex._detour(SCENE, held_at(side), place, side) is None
 
 
 def test_no_detour_while_the_carry_makes_progress() -> None:

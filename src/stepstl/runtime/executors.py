@@ -153,7 +153,8 @@ class MpcExecutor:
         self._jaw = None  # (object, quarter turns) of the pick's jaw axis, chosen once
         self._progress: list[float] = []  # distance to the target per step (stall detection)
         self._detour_left = 0
-        self._detour_v = np.zeros(2)
+        self._detour_block: str | None = None
+        self._detour_sense = 1.0
 
     def _signals(self, subtask: PlanSubtask, scene: Scene | None, state: RobotState | None):
         import torch
@@ -313,8 +314,8 @@ class MpcExecutor:
     STALL_STEPS = 25
     STALL_PROGRESS = 0.005
     STALL_NEAR = 0.02
-    #: control steps a detour lasts, and its speed as a fraction of v_max
-    DETOUR_STEPS = 25
+    #: longest detour, control steps, and its speed as a fraction of v_max
+    DETOUR_STEPS = 100
     DETOUR_SPEED = 0.6
 
     def _detour(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
@@ -324,9 +325,10 @@ class MpcExecutor:
         The MPC is local: with the target straight behind an entity a guard keeps the carried
         object out of (a cube to set left of a mug it approaches from the right), the plan
         presses on the guard's boundary and stops. When the distance to the target has not
-        shrunk for ``STALL_STEPS``, the executor moves tangentially round the nearest entity
-        the moving body is beside, on the side that faces the target, for ``DETOUR_STEPS``;
-        then the MPC resumes from there.
+        shrunk by ``STALL_PROGRESS`` for ``STALL_STEPS``, the executor circles the nearest
+        entity the moving body is beside -- on the side that faces the target, unless that
+        side is crowded -- until the straight line to the target passes clear of it (at most
+        ``DETOUR_STEPS``); then the MPC resumes from there.
         """
         m = subtask.motion
         if m is None or m.reference is None:
@@ -335,17 +337,26 @@ class MpcExecutor:
         target = np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
         p = x[:2] + (np.asarray(state.held_offset, float)[:2] if state.held else 0.0)
         d = float(np.linalg.norm(target - p))
-        if self._detour_left > 0:
+        own = {m.moves, state.held}
+        body = (scene.get(state.held).geometry.radius if state.held
+                else scene.platform.ee_radius)
+        if self._detour_left > 0 and self._detour_block in scene:
+            block = scene.get(self._detour_block)
+            c = np.asarray(block.position[:2], float)
+            # clear by 1 cm, or by what the target itself is (set beside the blocker)
+            need = min(block.geometry.radius + body + 0.01,
+                       float(np.linalg.norm(target - c)) - 0.002)
+            if _segment_gap(p, target, c) > need:
+                self._detour_left = 0  # the way is clear: the MPC takes over
+                self._progress.clear()
+                return None
             self._detour_left -= 1
-            return self._detour_v
+            return self._round(p, c, block.geometry.radius + body, self._detour_sense)
         self._progress.append(d)
         if len(self._progress) <= self.STALL_STEPS or d < self.STALL_NEAR:
             return None
         if self._progress[-self.STALL_STEPS - 1] - d >= self.STALL_PROGRESS:
             return None
-        own = {m.moves, state.held}
-        body = (scene.get(state.held).geometry.radius if state.held
-                else scene.platform.ee_radius)
         near = [(float(np.linalg.norm(p - np.asarray(e.position[:2]))) - e.geometry.radius
                  - body, e) for e in scene.entities
                 if e.name not in own and e.geometry.height > 0]
@@ -353,28 +364,36 @@ class MpcExecutor:
         if not near:
             return None
         _, block = min(near, key=lambda g: g[0])
-        out = p - np.asarray(block.position[:2])
-        out /= max(float(np.linalg.norm(out)), 1e-9)
-        tangent = np.array([-out[1], out[0]])
-        if float(tangent @ (target - p)) < 0:
-            tangent = -tangent
-        reach = self.DETOUR_STEPS * self.dt * self.DETOUR_SPEED * self.config.v_max
+        c = np.asarray(block.position[:2], float)
+        out = (p - c) / max(float(np.linalg.norm(p - c)), 1e-9)
+        sense = 1.0 if float(np.array([-out[1], out[0]]) @ (target - p)) >= 0 else -1.0
+        reach = 0.1
 
-        def room(t: np.ndarray) -> float:
-            """Least footprint gap to the others at the end of a detour along ``t``."""
-            q = p + reach * t
+        def room(sign: float) -> float:
+            """Least footprint gap to the others 10 cm along the way round."""
+            q = p + reach * sign * np.array([-out[1], out[0]])
             return min((float(np.linalg.norm(q - np.asarray(e.position[:2])))
                         - e.geometry.radius - body for e in scene.entities
                         if e.name not in own and e.name != block.name and e.geometry.height > 0),
                        default=math.inf)
 
-        if room(tangent) < 0.0 and room(-tangent) > room(tangent):
-            tangent = -tangent  # the side toward the target is crowded: the other way round
-        self._detour_v = self.DETOUR_SPEED * self.config.v_max * tangent
+        if room(sense) < 0.0 and room(-sense) > room(sense):
+            sense = -sense  # the side toward the target is crowded: the other way round
+        self._detour_block, self._detour_sense = block.name, sense
         self._detour_left = self.DETOUR_STEPS - 1
         self._progress.clear()
         log.debug("stalled %.3f m from the target beside %s: detour", d, block.name)
-        return self._detour_v
+        return self._round(p, c, block.geometry.radius + body, sense)
+
+    def _round(self, p: np.ndarray, c: np.ndarray, radius: float, sense: float) -> np.ndarray:
+        """Velocity ``(2,)`` circling ``c`` in the ``sense`` of rotation, easing outward while
+        closer than 1 cm to ``radius``."""
+        r = float(np.linalg.norm(p - c))
+        out = (p - c) / max(r, 1e-9)
+        v = sense * np.array([-out[1], out[0]])
+        if r < radius + 0.01:
+            v = v + 0.5 * out
+        return self.DETOUR_SPEED * self.config.v_max * v / float(np.linalg.norm(v))
 
     def _low(self, scene: Scene, state: RobotState, x: np.ndarray) -> bool:
         """Whether the lowest point carried (or the fingertips) is under 2 cm above the tops
@@ -521,6 +540,13 @@ class MpcExecutor:
 #: Clause kinds whose invariants (``G``) the MPC plans with a safety margin in the formula: the
 #: user's constraints (the skills' guards get it on predicted samples, see guard_channels).
 INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit")
+
+
+def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """Distance from point ``c`` to the segment ``a``-``b`` (all ``(2,)``)."""
+    ab = b - a
+    t = float(np.clip((c - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(a + t * ab - c))
 
 
 def release_from(formula: Formula, subtask: PlanSubtask) -> int:

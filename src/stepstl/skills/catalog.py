@@ -327,10 +327,40 @@ def _move_to_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
     return SkillGoal(END_EFFECTOR, spatial=(atom,))
 
 
+#: Least lift of a picked object's bottom above the table, m (the ``lifted`` default).
+LIFT = 0.02
+
+
+def _lift(obj: str, scene: Scene) -> float:
+    """How high pick lifts ``obj``'s bottom: ``LIFT``, or enough that the carry guard of the
+    transport that follows (``carry_clear`` with ``CARRY_CLEARANCE``, whose zone edge is
+    chamfered) already holds where the object was picked -- next to a bowl, a 2 cm lift
+    leaves it inside the chamfer, and the place would start violated."""
+    from stepstl.predicates.library import CHAMFER
+
+    ent = scene.get(obj)
+    skip = {obj} | scene.beneath({obj})
+    need = LIFT
+    for e in scene.entities:
+        if e.role not in (Role.SUPPORT, Role.MANIPULATED) or e.name in skip:
+            continue
+        beside = (math.hypot(ent.position[0] - e.position[0], ent.position[1] - e.position[1])
+                  - e.geometry.radius - ent.geometry.radius)
+        over = e.top + CARRY_CLEARANCE - scene.platform.table_height
+        if beside <= 0:
+            continue  # overlapping footprints: a stack's neighbour, not a transport start
+        # carry_clear >= 0 there: beside + CHAMFER * (lift - over) >= 0
+        # (+12 mm: 5 mm to spare and the 4 mm the MPC adds to its predicted guards, doubled)
+        need = max(need, over - beside / CHAMFER + 0.012)
+    return round(need, 4)
+
+
 def _pick_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
     obj = params["object"]
-    return SkillGoal(obj, conditions=(Atom(instance("holding", object=obj), f"holding {obj}"),
-                                      Atom(instance("lifted", object=obj), f"{obj} lifted")))
+    lift = _lift(obj, scene)
+    return SkillGoal(obj, conditions=(
+        Atom(instance("holding", object=obj), f"holding {obj}"),
+        Atom(instance("lifted", object=obj, height=lift), f"{obj} lifted")))
 
 
 def _pick_target(params: Mapping[str, Any], scene: Scene) -> Target:
