@@ -181,3 +181,21 @@ def test_property_strategy_reaches_every_skill_and_constraint_kind() -> None:
     collect()
     assert seen == set(CATALOG.names)
     assert kinds == set(CONSTRAINT_KINDS)
+
+
+def test_pick_lifts_clear_of_the_carry_guards_chamfer_next_to_a_bowl() -> None:
+    from stepstl.skills.catalog import CARRY_CLEARANCE, _lift
+    from stepstl.world import Pose, tabletop_scene
+
+    scene = tabletop_scene()
+    assert _lift("red_cube", scene) == 0.02  # in the open: the default 2 cm
+    bowl = scene.get("white_bowl")
+    cube = scene.get("red_cube").geometry.radius
+    # 2 cm beside the bowl's footprint: the chamfered zone reaches 2 x (top + 1 cm - lift)
+    x = bowl.position[0] + bowl.geometry.radius + cube + 0.02
+    near = scene.with_poses({"red_cube": Pose((x, bowl.position[1], 0.02))})
+    need = bowl.top + CARRY_CLEARANCE - 0.02 / 0.5 + 0.012
+    assert _lift("red_cube", near) == pytest.approx(need, abs=1e-4) and need > 0.03
+    pick = default_catalog().get("pick")
+    goal = pick.goal({"object": "red_cube"}, near)
+    assert goal.conditions[1].instance.kwargs["height"] == pytest.approx(need, abs=1e-4)
