@@ -160,7 +160,7 @@ def test_place_in_goal_region_uses_in_region() -> None:
     assert place.channels["enter_from_above.tray"] == instance(
         "enter_from_above", entity="tray", opening=0.06)
     assert place.channels["set_down.green_cube.tray"] == instance(
-        "set_down", object="green_cube", support="tray", rest=0.005)
+        "set_down", object="green_cube", support="tray", rest=0.01)
 
 
 def test_safe_height_exempts_own_objects() -> None:

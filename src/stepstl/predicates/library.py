@@ -496,9 +496,10 @@ def _enter_from_above(ops, state, scene, *, entity, opening):
 @_register(
     "set_down",
     "The object is down on its support, not held in the air above it: height - |bottom(object) "
-    "- level| (m), where level is the table top, or with a support entity its bottom plus rest "
-    "(a bowl's floor, a plate's top). Held or not, the object's own bottom counts, so the margin "
-    "is positive while it is lowered to within height of the support and once it rests there. "
+    "- level| (m) while held, resting - |bottom - level| once let go of, where level is the "
+    "table top, or with a support entity its bottom plus rest (a bowl's floor, a plate's top): "
+    "positive while it is lowered to within height of the support, and, after the release, "
+    "only once it has landed there. "
     "The place skill's goal has it, so the gripper opens close to the support instead of "
     "dropping the object from the carry height.",
     (
@@ -506,12 +507,13 @@ def _enter_from_above(ops, state, scene, *, entity, opening):
         ParamSpec("support", "entity", "what it is set on; unbound: the table", None),
         ParamSpec("rest", "length", "with a support: height of the resting surface above the "
                   "support's bottom, m", 0.0),
-        ParamSpec("height", "length", "largest gap (or overlap) between the object's bottom and "
-                  "the resting surface, m", 0.015),
+        ParamSpec("height", "length", "largest gap (or overlap) between the held object's "
+                  "bottom and the resting surface, m", 0.015),
+        ParamSpec("resting", "length", "the same once it is let go of: it has landed, m", 0.004),
     ),
     ("ee_position", "held", "poses"),
 )
-def _set_down(ops, state, scene, *, object, support, rest, height):  # noqa: A002
+def _set_down(ops, state, scene, *, object, support, rest, height, resting):  # noqa: A002
     like = state.ee_position
     if support is None:
         level = scene.platform.table_height
@@ -520,7 +522,8 @@ def _set_down(ops, state, scene, *, object, support, rest, height):  # noqa: A00
         level = sup.position[2] - 0.5 * sup.geometry.height + rest
     p = _position(ops, object, state, scene)
     bottom = p[..., 2] - ops.const(0.5 * scene.get(object).geometry.height, like[..., 2])
-    return ops.const(height, like[..., 2]) - ops.abs(bottom - ops.const(level, like[..., 2]))
+    allowed = height if state.held == object else resting
+    return ops.const(allowed, like[..., 2]) - ops.abs(bottom - ops.const(level, like[..., 2]))
 
 
 @_register(

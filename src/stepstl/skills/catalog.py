@@ -424,7 +424,8 @@ def _support(params: Mapping[str, Any], scene: Scene) -> tuple[str | None, float
     opening = round(target.geometry.inner_radius - WALL, 6)
     hollow = target.label.category in RECEPTACLES or target.role is Role.GOAL_REGION
     if hollow and opening - scene.get(obj).geometry.radius > WALL:
-        return ref, WALL, opening
+        # a box receptacle (tray, chest) has a floor plate, a round one (bowl) a thin bottom
+        return ref, (2 * WALL if target.geometry.shape == "box" else WALL), opening
     return ref, target.geometry.height, None
 
 
