@@ -450,9 +450,18 @@ def _place_goal(params: Mapping[str, Any], scene: Scene) -> SkillGoal:
                         f"{obj} clear of {ref}"),)
     down = Atom(instance("set_down", object=obj, support=support, rest=rest),
                 f"{obj} set down on {support or 'the table'}")
+    spatial = _placement(params, scene, "reference")
+    if opening is not None and spatial.instance.predicate == "in_region":
+        # in a goal region with walls: far enough inside that the object fits down through the
+        # opening (enter_from_above's inside term, with the MPC's 4 mm guard margin); at the
+        # region's edge the plan would hover over the rim
+        need = round(scene.get(ref).geometry.inner_radius - opening
+                     + scene.get(obj).geometry.radius + 0.004, 4)
+        spatial = Atom(instance("in_region", subject=obj, region=ref, margin=need),
+                       spatial.words)
     return SkillGoal(
         obj,
-        spatial=(_placement(params, scene, "reference"),),
+        spatial=(spatial,),
         conditions=(down, Atom(instance("released", object=obj), f"{obj} released")),
         guards=guards,
     )
