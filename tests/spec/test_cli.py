@@ -46,7 +46,8 @@ def test_compile_prints_formulas(capsys) -> None:
         "    F[0,300]((holding.red_cube >= 0) & (lifted.red_cube >= 0)) & "
         "G[0,300](avoid.stove >= 0)\n"
         "[1] place: put the red cube 8 cm left of the pink mug\n"
-        "    F[250,400]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0)) & "
+        "    F[250,400]((at_offset.red_cube.pink_mug >= 0) & (set_down.red_cube >= 0) & "
+        "(released.red_cube >= 0)) & G[0,249](holding.red_cube >= 0) & "
         "G[0,400](carry_clear >= 0) & G[0,400](clear_of.red_cube.pink_mug >= 0) & "
         "G[0,400](avoid.stove >= 0)\n"
     )
