@@ -19,7 +19,8 @@ def test_plan_prints_spec_validation_and_formulas(capsys) -> None:
     assert [s["skill"] for s in spec["subtasks"]] == ["pick", "place"]
     assert "validation: ok" in out
     assert "[1] place (mpc): put the red cube 8 cm left of the pink mug" in out
-    assert "F[250,400]((at_offset.red_cube.pink_mug >= 0) & (released.red_cube >= 0))" in out
+    assert ("F[250,400]((at_offset.red_cube.pink_mug >= 0) & (set_down.red_cube >= 0) & "
+            "(released.red_cube >= 0)) & G[0,249](holding.red_cube >= 0)") in out
     assert "G[0,400](avoid.stove >= 0)" in out
 
 
