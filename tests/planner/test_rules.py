@@ -3,6 +3,8 @@ act on, determinism, and random instructions from a small grammar."""
 
 from __future__ import annotations
 
+import math
+
 import json
 from pathlib import Path
 
@@ -290,7 +292,14 @@ def test_random_instructions_validate_with_the_right_offset(case):
         with pytest.raises(PlannerError, match="outside the workspace"):
             plan(text)
         return
-    spec = plan(text)
+    try:
+        spec = plan(text)
+    except PlannerError as exc:
+        if "beyond its reach" not in str(exc):
+            raise
+        # the box is not reachability: a refusal for reach only at or past the arm's reach
+        assert math.hypot(x - p.base[0], y - p.base[1]) > p.reach_at(p.table_height) - 0.03
+        return
     assert validate(spec, DEFAULT_CATALOG, scene) == []
     assert [s.skill for s in spec.subtasks] == ["pick", "place"]
     place = spec.subtasks[1]

@@ -119,7 +119,9 @@ def test_the_chosen_target_lies_inside_the_band_and_region_and_clear_of_objects(
     assert {"distance_band", "in_box"} <= {i.predicate for i in chans.values()}
     (spot,) = [i for i in chans.values() if i.predicate == "at_offset"]
     assert spot.kwargs["offset"] == pytest.approx(m.offset)
-    assert spot.kwargs["tolerance"] == pytest.approx(INSET)
+    # the spot's room (INSET here), never looser than the place skill's own tolerance
+    place_tol = next(p.default for p in CATALOG.get("place").params if p.name == "tolerance")
+    assert spot.kwargs["tolerance"] == pytest.approx(min(INSET, place_tol))
     assert check_consistency(plan, SCENE) == []
 
 
