@@ -3,9 +3,8 @@ act on, determinism, and random instructions from a small grammar."""
 
 from __future__ import annotations
 
-import math
-
 import json
+import math
 from pathlib import Path
 
 import pytest
