@@ -158,3 +158,16 @@ def test_an_absurd_time_in_a_branch_planning_drops_is_refused(text):
     # bench/fuzz.py found these accepted: the value sat in the branch the plan leaves out
     with pytest.raises(PlannerError, match="beyond the platform's episode length"):
         formalize(PlanRequest(text, tabletop_scene()))
+
+
+@pytest.mark.parametrize("tail, words", [
+    ("keeping 10000000000000000000000000000000000000000 m above the other objects",
+     "longer than the workspace diagonal"),
+    ("at most 36000 cm/s", "faster than any tabletop arm"),
+])
+def test_an_absurd_size_in_a_branch_planning_drops_is_refused(tail, words):
+    # bench/fuzz.py: the 'otherwise' branch of a condition that holds never reached validation
+    text = ("Put the pink cup on the plate if the plate is empty, otherwise put it in the tray "
+            + tail)
+    with pytest.raises(PlannerError, match=words):
+        formalize(PlanRequest(text, tabletop_scene()))

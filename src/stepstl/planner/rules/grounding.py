@@ -14,7 +14,7 @@ from stepstl.planner.rules.placing import Placer
 from stepstl.planner.rules.state import State, annotate, entity_words
 from stepstl.planner.rules.tree import Choice, Clause, Cond, Condition, Item, Once
 from stepstl.skills.catalog import CONSTRAINT_KINDS
-from stepstl.world.scene import Role
+from stepstl.world.scene import MAX_SPEED_M_S, Role
 
 #: Constraint kinds the formalizer emits that a catalog may not define yet, with the skills they
 #: go on until it does (the catalog decides once it defines them).
@@ -100,6 +100,7 @@ class Builder(Placer):
                     if item.kind in _TIME_FIELDS and all(f in item.values
                                                          for f in _TIME_FIELDS[item.kind]):
                         self.check_times({"kind": item.kind, "text": item.text, **item.values})
+                    self.check_sizes(item)
             elif isinstance(node, Choice):
                 for alt in node.alternatives:
                     todo.extend(alt)
@@ -109,6 +110,27 @@ class Builder(Placer):
             elif isinstance(node, Cond):
                 todo.extend(node.then)
                 todo.extend(node.otherwise)
+
+    def check_sizes(self, item: Item) -> None:
+        """Refuse a length longer than the workspace diagonal or a speed no arm reaches in a
+        constraint phrase (the validator's plausibility limits, applied here to the branches
+        that never reach the spec)."""
+        p = self.scene.platform
+        if item.kind == "speed_limit":
+            limit, unit, what = MAX_SPEED_M_S, "m/s", "faster than any tabletop arm moves"
+        else:
+            limit, unit = math.dist(p.workspace_lo, p.workspace_hi), "m"
+            what = "longer than the workspace diagonal"
+        times = _TIME_FIELDS.get(item.kind, ())
+        for name, value in item.values.items():
+            values = value if isinstance(value, (list, tuple)) else [value]
+            for v in values:
+                if name in times or not isinstance(v, (int, float)):
+                    continue
+                if not math.isfinite(v) or abs(v) > limit:
+                    raise PlannerError(
+                        f"'{item.text}' asks for {v:g} {unit}, {what} ({limit:.3g} {unit}); "
+                        "check the number and its unit")
 
     def check_wait(self, seconds: float, text: str) -> None:
         limit = self.episode_s()
