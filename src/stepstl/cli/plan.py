@@ -266,6 +266,7 @@ def _run(args: argparse.Namespace) -> int:
     from stepstl.errors import SpecError
     from stepstl.planner import PlanRequest
     from stepstl.runtime import Replanner
+    from stepstl.runtime.start import leave_start_zones
     from stepstl.sim import make_env
     from stepstl.spec import format_issues, validate
 
@@ -292,6 +293,12 @@ def _run(args: argparse.Namespace) -> int:
                   "executed. Rephrase the instruction.", file=sys.stderr)
             return 1
         plan = compile_plan(spec, request.catalog, scene)
+        # a start pose inside a keep-out zone: reported now, and the plan leaves it first
+        spec, started = leave_start_zones(spec, plan, scene, env.robot_state(), request.catalog)
+        for v in started:
+            print(f"start state: {v.text()}")
+        if started:
+            plan = compile_plan(spec, request.catalog, scene)
         issues = check_consistency(plan, scene)
         print(perception_line(info))
         _print_formulas(plan)

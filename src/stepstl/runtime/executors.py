@@ -20,6 +20,7 @@ a hand-back channel (a region reached) is non-negative.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -34,6 +35,7 @@ from stepstl.stl.ast import Always, And, Formula, Predicate
 from stepstl.world.scene import Scene
 from stepstl.world.state import RobotState
 
+log = logging.getLogger(__name__)
 
 @runtime_checkable
 class Executor(Protocol):
@@ -145,6 +147,14 @@ class MpcExecutor:
         self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
         self._gripper = None
         self._still = 0  # control steps in a row the commanded speed has been ~0
+        self._release_from = release_from(formula, subtask)
+        self._depart = True  # until the open gripper has risen clear of what it let go of
+        self._depart_steps = 0
+        self._jaw = None  # (object, quarter turns) of the pick's jaw axis, chosen once
+        self._progress: list[float] = []  # distance to the target per step (stall detection)
+        self._detour_left = 0
+        self._detour_block: str | None = None
+        self._detour_sense = 1.0
 
     def _signals(self, subtask: PlanSubtask, scene: Scene | None, state: RobotState | None):
         import torch
@@ -193,13 +203,32 @@ class MpcExecutor:
         signals = self._signals(subtask, scene, state)
         result = self._mpc.solve(x, signals=signals)
         limit = self._speed_limit(subtask)
-        if limit is not None:
+        rise = self._departure(scene, state)
+        detour = None if rise is not None else self._detour(scene, state, subtask, x)
+        if detour is not None:
+            # stalled behind something the guards keep it out of: go round it (see _detour)
+            acts = np.asarray(result.actions, float).copy()
+            acts[0, :2] = detour
+            # and up, over what is beside the way round (the guards allow passing above)
+            acts[0, 2] = max(float(acts[0, 2]),
+                             0.5 * float(np.linalg.norm(detour)) if self._low(scene, state, x)
+                             else 0.0)
+            if limit is not None:
+                acts[0, :3] *= min(1.0, limit / max(float(np.linalg.norm(acts[0, :3])), 1e-9))
+            result = self._replaced(result, x, signals, acts)
+        elif rise is not None:
+            # a vertical departure first: the fingers come up out of a bowl or from beside the
+            # object just set down before the plan's sideways motion can catch either
+            acts = np.asarray(result.actions, float).copy()
+            acts[0, :3] = (0.0, 0.0, rise if limit is None else min(rise, limit))
+            result = self._replaced(result, x, signals, acts)
+        elif limit is not None:
             result = self._capped(result, x, signals, limit)
         self._mpc.commit(result)
         self.last = result
         self.solve_times.append(result.solve_time_s)
         yaw_rate, aligned = self._yaw_rate(scene, state, subtask)
-        width = self._gripper_width(scene, state, subtask, aligned)
+        width = self._gripper_width(scene, state, subtask, aligned, step)
         self.yaw += yaw_rate * self.dt
         v = np.asarray(result.action, float)[:3]
         target = self._pick_target(state, subtask)
@@ -233,6 +262,12 @@ class MpcExecutor:
         if not over.any():
             return result
         acts[over, :3] *= (limit / speed[over])[:, None]
+        return self._replaced(result, x, signals, acts)
+
+    def _replaced(self, result, x: np.ndarray, signals, acts: np.ndarray):
+        """``result`` with the plan ``acts`` ``(H, m)``: its rollout and current sample."""
+        import torch
+
         with torch.no_grad():
             a = torch.as_tensor(acts, dtype=torch.float64)[None]
             states = self._mpc.dynamics.rollout(torch.as_tensor(x, dtype=torch.float64)[None], a)
@@ -240,6 +275,138 @@ class MpcExecutor:
         sample = {n: float(v[0, 0]) for n, v in now.items() if n in result.sample}
         return replace(result, action=acts[0].copy(), actions=acts,
                        states=states[0].numpy(), sample=sample)
+
+    #: clearance the fingertips rise to above what they let go of before moving sideways, m
+    DEPART_CLEARANCE = 0.015
+    #: longest departure, control steps (beside something taller than the arm can rise over)
+    DEPART_MAX_STEPS = 40
+
+    def _departure(self, scene: Scene, state: RobotState) -> float | None:
+        """Upward speed while the open, empty gripper still has to rise (None: done).
+
+        The departure lasts from the subtask start until the fingertips are
+        ``DEPART_CLEARANCE`` above every entity whose footprint they are over or beside (the
+        object just released, the bowl it is in); it never starts again in the subtask.
+        """
+        if not self._depart:
+            return None
+        self._depart_steps += 1
+        if self._depart_steps > self.DEPART_MAX_STEPS:
+            self._depart = False
+            return None
+        open_w = float(scene.platform.gripper_max_width)
+        if state.held is not None or float(np.asarray(state.gripper_width)) < 0.5 * open_w:
+            self._depart = False
+            return None
+        p = np.asarray(state.ee_position, float).reshape(3)
+        tips = p[2] - scene.platform.finger_depth
+        reach = 0.5 * open_w + 0.01  # the open jaws and their pads
+        need = max((e.top for e in scene.entities if e.geometry.height > 0
+                    and math.hypot(p[0] - e.position[0], p[1] - e.position[1])
+                    < e.geometry.radius + reach), default=-math.inf)
+        if tips >= need + self.DEPART_CLEARANCE:
+            self._depart = False
+            return None
+        return self.SPEED_FRACTION * self.config.v_max
+
+    #: a carry counts as stalled when its distance to the target has not shrunk by
+    #: STALL_PROGRESS over STALL_STEPS control steps (while farther than STALL_NEAR)
+    STALL_STEPS = 25
+    STALL_PROGRESS = 0.005
+    STALL_NEAR = 0.02
+    #: longest detour, control steps, and its speed as a fraction of v_max
+    DETOUR_STEPS = 100
+    DETOUR_SPEED = 0.6
+
+    def _detour(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
+                x: np.ndarray) -> np.ndarray | None:
+        """A planar velocity ``(2,)`` round the entity that blocks a stalled move, or None.
+
+        The MPC is local: with the target straight behind an entity a guard keeps the carried
+        object out of (a cube to set left of a mug it approaches from the right), the plan
+        presses on the guard's boundary and stops. When the distance to the target has not
+        shrunk by ``STALL_PROGRESS`` for ``STALL_STEPS``, the executor circles the nearest
+        entity the moving body is beside -- on the side that faces the target, unless that
+        side is crowded -- until the straight line to the target passes clear of it (at most
+        ``DETOUR_STEPS``); then the MPC resumes from there.
+        """
+        m = subtask.motion
+        if m is None or m.reference is None:
+            return None
+        ref = scene.get(m.reference).position
+        target = np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
+        p = x[:2] + (np.asarray(state.held_offset, float)[:2] if state.held else 0.0)
+        d = float(np.linalg.norm(target - p))
+        own = {m.moves, state.held}
+        body = (scene.get(state.held).geometry.radius if state.held
+                else scene.platform.ee_radius)
+        if self._detour_left > 0 and self._detour_block in scene:
+            block = scene.get(self._detour_block)
+            c = np.asarray(block.position[:2], float)
+            # clear by 1 cm, or by what the target itself is (set beside the blocker)
+            need = min(block.geometry.radius + body + 0.01,
+                       float(np.linalg.norm(target - c)) - 0.002)
+            if _segment_gap(p, target, c) > need:
+                self._detour_left = 0  # the way is clear: the MPC takes over
+                self._progress.clear()
+                return None
+            self._detour_left -= 1
+            return self._round(p, c, block.geometry.radius + body, self._detour_sense)
+        self._progress.append(d)
+        if len(self._progress) <= self.STALL_STEPS or d < self.STALL_NEAR:
+            return None
+        if self._progress[-self.STALL_STEPS - 1] - d >= self.STALL_PROGRESS:
+            return None
+        near = [(float(np.linalg.norm(p - np.asarray(e.position[:2]))) - e.geometry.radius
+                 - body, e) for e in scene.entities
+                if e.name not in own and e.geometry.height > 0]
+        near = [(gap, e) for gap, e in near if gap < 0.02]
+        if not near:
+            return None
+        _, block = min(near, key=lambda g: g[0])
+        c = np.asarray(block.position[:2], float)
+        out = (p - c) / max(float(np.linalg.norm(p - c)), 1e-9)
+        sense = 1.0 if float(np.array([-out[1], out[0]]) @ (target - p)) >= 0 else -1.0
+        reach = 0.1
+
+        def room(sign: float) -> float:
+            """Least footprint gap to the others 10 cm along the way round."""
+            q = p + reach * sign * np.array([-out[1], out[0]])
+            return min((float(np.linalg.norm(q - np.asarray(e.position[:2])))
+                        - e.geometry.radius - body for e in scene.entities
+                        if e.name not in own and e.name != block.name and e.geometry.height > 0),
+                       default=math.inf)
+
+        if room(sense) < 0.0 and room(-sense) > room(sense):
+            sense = -sense  # the side toward the target is crowded: the other way round
+        self._detour_block, self._detour_sense = block.name, sense
+        self._detour_left = self.DETOUR_STEPS - 1
+        self._progress.clear()
+        log.debug("stalled %.3f m from the target beside %s: detour", d, block.name)
+        return self._round(p, c, block.geometry.radius + body, sense)
+
+    def _round(self, p: np.ndarray, c: np.ndarray, radius: float, sense: float) -> np.ndarray:
+        """Velocity ``(2,)`` circling ``c`` in the ``sense`` of rotation, easing outward while
+        closer than 1 cm to ``radius``."""
+        r = float(np.linalg.norm(p - c))
+        out = (p - c) / max(r, 1e-9)
+        v = sense * np.array([-out[1], out[0]])
+        if r < radius + 0.01:
+            v = v + 0.5 * out
+        return self.DETOUR_SPEED * self.config.v_max * v / float(np.linalg.norm(v))
+
+    def _low(self, scene: Scene, state: RobotState, x: np.ndarray) -> bool:
+        """Whether the lowest point carried (or the fingertips) is under 2 cm above the tops
+        of the entities within 10 cm."""
+        tips = float(x[2]) - scene.platform.finger_depth
+        low = tips
+        if state.held is not None:
+            held = scene.get(state.held)
+            low = min(low, float(x[2] + state.held_offset[2]) - 0.5 * held.geometry.height)
+        tops = [e.top for e in scene.entities if e.name != state.held and e.geometry.height > 0
+                and math.hypot(x[0] - e.position[0], x[1] - e.position[1])
+                < e.geometry.radius + 0.1]
+        return bool(tops) and low < max(tops) + 0.02
 
     def _model_for(self, subtask: PlanSubtask):
         """The planning model: under a speed limit, a per-axis bound whose diagonal stays under
@@ -281,6 +448,16 @@ class MpcExecutor:
         if obj is not None:
             period = math.pi / 2 if scene.get(obj).geometry.shape == "box" else 2 * math.pi
             oyaw = scene.get(obj).pose.yaw
+            if period < math.pi:
+                # of the two jaw axes along the faces, the one whose open fingers land
+                # clear of the neighbours, chosen once (as turns of the object's own yaw)
+                if self._jaw is None or self._jaw[0] != obj:
+                    self._jaw = (obj, self._jaw_turns(scene, obj, oyaw, period))
+                target = oyaw + self._jaw[1] * period
+                err = target - self.yaw
+                rate = float(np.clip(err / self.dt, -self.config.yaw_rate,
+                                     self.config.yaw_rate))
+                return rate, 0.05 - abs(err)
         else:
             m = subtask.motion
             if (m is None or m.reference is None or state.held is None
@@ -293,10 +470,37 @@ class MpcExecutor:
         rate = float(np.clip(err / self.dt, -self.config.yaw_rate, self.config.yaw_rate))
         return rate, 0.05 - abs(err)
 
+    #: the other jaw axis is taken when its fingers clear the neighbours by this much more, m
+    JAW_PREFERENCE = 0.01
+
+    def _jaw_turns(self, scene: Scene, obj: str, oyaw: float, period: float) -> int:
+        """Quarter turns from the object's yaw to the tool yaw that picks it: the face-aligned
+        yaw nearest the tool's, unless the open fingers would land on (or by) a neighbour
+        there and the other axis clears them by ``JAW_PREFERENCE`` more."""
+        near = round((self.yaw - oyaw) / period)
+        c = np.asarray(scene.get(obj).position, float)
+        reach = 0.5 * float(scene.platform.gripper_max_width) + 0.01  # open jaw + its pad
+
+        def clearance(turns: int) -> float:
+            a = oyaw + turns * period
+            u = np.array([math.cos(a), math.sin(a)])
+            tips = (c[:2] + reach * u, c[:2] - reach * u)
+            gaps = [math.hypot(*(t - np.asarray(e.position[:2]))) - e.geometry.radius
+                    for e in scene.entities if e.name != obj and e.geometry.height > 0
+                    for t in tips]
+            return min(gaps, default=math.inf)
+
+        here, other = clearance(near), clearance(near + 1)
+        if other > here + self.JAW_PREFERENCE and here < 0.02:
+            # the other axis, turning the shorter way round to it
+            return min((near + 1, near - 1), key=lambda k: abs(oyaw + k * period - self.yaw))
+        return near
+
     def _gripper_width(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
-                       aligned: float = 0.0) -> float:
+                       aligned: float = 0.0, step: int = 0) -> float:
         """The skill's discrete gripper action: close on the object to pick once within
-        ``grasp_distance`` of it; open to release once every other goal channel holds."""
+        ``grasp_distance`` of it; open to release once every other goal channel holds and the
+        subtask's ``not_before`` hold (``step`` is the local step) is over."""
         from stepstl.control import GripperState, gripper_command
 
         open_w = float(scene.platform.gripper_max_width)
@@ -324,6 +528,9 @@ class MpcExecutor:
                     # the arm has settled with the placement holding, if by less than the
                     # release margin (another clause is the bottleneck): let go where it is
                     least = max(least, self.config.release_margin)
+                if step < self._release_from:
+                    # the timing's completion event is the release: not before the window opens
+                    least = -math.inf
                 current = gripper_command(current, GripperState.OPEN,
                                           least - self.config.release_margin)
         self._gripper = 0.0 if current is GripperState.CLOSED else open_w
@@ -333,6 +540,30 @@ class MpcExecutor:
 #: Clause kinds whose invariants (``G``) the MPC plans with a safety margin in the formula: the
 #: user's constraints (the skills' guards get it on predicted samples, see guard_channels).
 INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit", "max_height")
+
+
+def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """Distance from point ``c`` to the segment ``a``-``b`` (all ``(2,)``)."""
+    ab = b - a
+    t = float(np.clip((c - a) @ ab / max(float(ab @ ab), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(a + t * ab - c))
+
+
+def release_from(formula: Formula, subtask: PlanSubtask) -> int:
+    """The first local step at which the subtask may let go of what it holds: after every
+    ``not_before`` clause that keeps it held (``G[0,a-1](holding.<object> >= 0)``, on the
+    subtask's clock in ``formula``), else 0."""
+    parts = formula.args if len(subtask.clauses) > 1 and isinstance(formula, And) else (formula,)
+    if len(parts) != len(subtask.clauses):
+        return 0
+    first = 0
+    for part, clause in zip(parts, subtask.clauses):
+        if clause.kind != "not_before" or not isinstance(part, Always):
+            continue
+        held = [n for n in part.signals() if subtask.channels[n].predicate == "holding"]
+        if held:
+            first = max(first, int(part.hi) + 1)
+    return first
 
 
 def guard_channels(subtask: PlanSubtask) -> tuple[str, ...]:
