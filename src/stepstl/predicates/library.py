@@ -423,12 +423,16 @@ TABLE_CLEARANCE = 0.003
 #: Slope of carry_clear's zone edge: beside an entity counts only beyond this fraction of the
 #: height still missing to be over it.
 CHAMFER = 0.5
+#: ... and the chamfer reaches at most this far out from the footprint, m: beside a tall
+#: entity (a 9 cm mug) an unbounded chamfer kept a carried object 4.5 cm away at table level,
+#: so a placement set down beside it could never be reached.
+CHAMFER_DEPTH = 0.015
 
 
 @_register(
     "carry_clear",
     "The held object passes beside or above other objects: min over entities of "
-    "max(over, beside + 0.5 min(over, 0)) with beside = |p_held - c|_xy - r(entity) - r(held) "
+    "max(over, beside + max(0.5 min(over, 0), -1.5 cm)) with beside = |p_held - c|_xy - r(entity) - r(held) "
     "and over = bottom(held) - top(entity) - clearance (a zone with a chamfered edge) "
     "with circumscribed footprint radii (a turned cube's corners, the fingers beside it), and "
     "its bottom stays 5 mm above the table (m); the bottom "
@@ -463,7 +467,9 @@ def _carry_clear(ops, state, scene, *, entities, clearance, overlap):
         # beside it by more than half the height still missing, or over it: a chamfered zone,
         # so that near the edge rising counts too (a plain max(beside, over) gives a planner no
         # reason to rise until it is already blocked at the edge)
-        m = ops.maximum(over, beside + CHAMFER * ops.minimum(over, ops.zeros_like(over)))
+        chamfer = ops.maximum(CHAMFER * ops.minimum(over, ops.zeros_like(over)),
+                              ops.const(-CHAMFER_DEPTH, like[..., 2]))
+        m = ops.maximum(over, beside + chamfer)
         out = ops.minimum(out, m)
     return out
 
@@ -497,6 +503,15 @@ def _enter_from_above(ops, state, scene, *, entity, opening):
     return ops.maximum(ops.maximum(over, beside), inside)
 
 
+def set_down_level(scene: Scene, support: str | None, rest: float) -> float:
+    """Height of the surface an object is set down on: the table (``support`` None), or
+    ``rest`` above the bottom of ``support`` (a plate's top, a receptacle's floor), m."""
+    if support is None:
+        return float(scene.platform.table_height)
+    sup = scene.get(support)
+    return float(sup.position[2] - 0.5 * sup.geometry.height + rest)
+
+
 @_register(
     "set_down",
     "The object is down on its support, not held in the air above it: height - |bottom(object) "
@@ -519,11 +534,7 @@ def _enter_from_above(ops, state, scene, *, entity, opening):
 )
 def _set_down(ops, state, scene, *, object, support, rest, height, resting):  # noqa: A002
     like = state.ee_position
-    if support is None:
-        level = scene.platform.table_height
-    else:
-        sup = scene.get(support)
-        level = sup.position[2] - 0.5 * sup.geometry.height + rest
+    level = set_down_level(scene, support, rest)
     p = _position(ops, object, state, scene)
     bottom = p[..., 2] - ops.const(0.5 * scene.get(object).geometry.height, like[..., 2])
     allowed = height if state.held == object else resting

@@ -30,7 +30,7 @@ import numpy as np
 
 from stepstl.compiler.plan import PlanSubtask
 from stepstl.errors import RuntimeLoopError
-from stepstl.predicates.library import grasp_point
+from stepstl.predicates.library import grasp_point, set_down_level
 from stepstl.stl.ast import Always, And, Formula, Predicate
 from stepstl.world.scene import Scene
 from stepstl.world.state import RobotState
@@ -148,6 +148,8 @@ class MpcExecutor:
         self._gripper = None
         self._still = 0  # control steps in a row the commanded speed has been ~0
         self._release_from = release_from(formula, subtask)
+        self._descending = False  # the set-down's final descent onto the target has begun
+        self._palm: tuple[float | None] | None = None  # the set-down's palm yaw, chosen once
         self._depart = True  # until the open gripper has risen clear of what it let go of
         self._depart_steps = 0
         self._jaw = None  # (object, quarter turns) of the pick's jaw axis, chosen once
@@ -204,8 +206,17 @@ class MpcExecutor:
         result = self._mpc.solve(x, signals=signals)
         limit = self._speed_limit(subtask)
         rise = self._departure(scene, state)
-        detour = None if rise is not None else self._detour(scene, state, subtask, x)
-        if detour is not None:
+        down = self._set_down(scene, state, subtask, x)
+        detour = (None if rise is not None or down is not None
+                  else self._detour(scene, state, subtask, x))
+        if down is not None:
+            # over the target: straight down to just above what it is set on (see _set_down)
+            acts = np.asarray(result.actions, float).copy()
+            acts[0, :3] = down
+            if limit is not None:
+                acts[0, :3] *= min(1.0, limit / max(float(np.linalg.norm(down)), 1e-9))
+            result = self._replaced(result, x, signals, acts)
+        elif detour is not None:
             # stalled behind something the guards keep it out of: go round it (see _detour)
             acts = np.asarray(result.actions, float).copy()
             acts[0, :2] = detour
@@ -308,6 +319,85 @@ class MpcExecutor:
             self._depart = False
             return None
         return self.SPEED_FRACTION * self.config.v_max
+
+    #: the set-down's final descent starts with the carried object this close to the target
+    #: in the table plane (and stops, hysteresis, beyond twice that), m
+    DESCENT_NEAR = 0.012
+    #: ... comes down only while within this of it (the planar error is corrected first), m
+    DESCENT_ALIGNED = 0.004
+    #: ... and stops with the object's bottom this far above what it is set on, m (above the
+    #: carry guard's 3 mm table clearance: the release then drops it a few millimetres)
+    DESCENT_HOVER = 0.006
+    #: ... at most this fast, m/s, with this gain on the remaining planar error and height, 1/s
+    DESCENT_SPEED = 0.06
+    DESCENT_GAIN = 4.0
+
+    def _set_down(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
+                  x: np.ndarray) -> np.ndarray | None:
+        """Velocity ``(3,)`` of the set-down's final descent, or None.
+
+        The MPC maximises the least margin of the placement, so near the target it balances
+        the goal's ``set_down`` (bottom near the support) against the carry guard's table
+        clearance (plus its safety margin) and hovers where both hold by a few millimetres,
+        often less than the release margin. Once the carried object is within
+        ``DESCENT_NEAR`` of the target, the executor takes over: it corrects the planar error,
+        comes straight down to ``DESCENT_HOVER`` above the surface (the table, a plate's top,
+        a receptacle's floor, a stack's top face) and holds there; the release (gated by the
+        goal channels and the window's not_before hold) then lets go from a few millimetres.
+        """
+        held = state.held
+        m = subtask.motion
+        if held is None or m is None or m.moves != held or held not in scene:
+            self._descending = False
+            return None
+        level = self._set_down_level(scene, subtask, held)
+        if level is None:
+            return None
+        if m.reference is not None:
+            if m.reference not in scene:
+                return None
+            ref = scene.get(m.reference).position
+            target = np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
+        else:
+            target = np.asarray(m.point[:2], float)
+        offset = np.asarray(state.held_offset, float)
+        err = target - (x[:2] + offset[:2])
+        dist = float(np.linalg.norm(err))
+        if dist > (2.0 if self._descending else 1.0) * self.DESCENT_NEAR:
+            self._descending = False
+            return None
+        self._descending = True
+        bottom = float(x[2] + offset[2]) - 0.5 * scene.get(held).geometry.height
+        gap = bottom - level - self.DESCENT_HOVER
+        vz = -min(self.DESCENT_SPEED, self.DESCENT_GAIN * gap) if dist < self.DESCENT_ALIGNED \
+            else 0.0
+        if gap < 0:
+            vz = min(self.DESCENT_SPEED, -self.DESCENT_GAIN * gap)  # below the hover: back up
+        vxy = self.DESCENT_GAIN * err
+        fast = float(np.linalg.norm(vxy))
+        if fast > self.DESCENT_SPEED:
+            vxy *= self.DESCENT_SPEED / fast
+        return np.array([vxy[0], vxy[1], vz])
+
+    @staticmethod
+    def _set_down_level(scene: Scene, subtask: PlanSubtask, held: str) -> float | None:
+        """Height of the surface the subtask sets ``held`` down on, from its goal's
+        ``set_down`` (or a stack's ``on_top_of``) channel; None when it sets nothing down."""
+        for c in subtask.clauses:
+            if c.kind != "goal":
+                continue
+            for name in sorted(c.formula.signals()):
+                inst = subtask.channels[name]
+                kw = inst.kwargs
+                if inst.predicate == "set_down" and kw.get("object") == held:
+                    support = kw.get("support")
+                    if support is not None and support not in scene:
+                        return None
+                    return set_down_level(scene, support, float(kw.get("rest") or 0.0))
+                if (inst.predicate == "on_top_of" and kw.get("subject") == held
+                        and kw.get("reference") in scene):
+                    return float(scene.get(kw["reference"]).top)
+        return None
 
     #: a carry counts as stalled when its distance to the target has not shrunk by
     #: STALL_PROGRESS over STALL_STEPS control steps (while farther than STALL_NEAR)
@@ -460,15 +550,69 @@ class MpcExecutor:
                 return rate, 0.05 - abs(err)
         else:
             m = subtask.motion
-            if (m is None or m.reference is None or state.held is None
-                    or math.hypot(m.offset[0], m.offset[1]) < 1e-6):
+            if m is None or state.held is None or m.moves != state.held:
                 return 0.0, 0.0
             period = math.pi  # the palm is symmetric under a half turn
-            oyaw = math.atan2(m.offset[1], m.offset[0]) + math.pi / 2
+            oyaw = self._palm_yaw(scene, state, subtask)
+            if oyaw is None:
+                if m.reference is None or math.hypot(m.offset[0], m.offset[1]) < 1e-6:
+                    return 0.0, 0.0
+                oyaw = math.atan2(m.offset[1], m.offset[0]) + math.pi / 2
         target = oyaw + round((self.yaw - oyaw) / period) * period
         err = target - self.yaw
         rate = float(np.clip(err / self.dt, -self.config.yaw_rate, self.config.yaw_rate))
         return rate, 0.05 - abs(err)
+
+    #: the palm's yaw at a set-down keeps at least this gap to tall neighbours when it can, m
+    PALM_GAP = 0.015
+
+    def _palm_yaw(self, scene: Scene, state: RobotState, subtask: PlanSubtask) -> float | None:
+        """The tool yaw at which the palm, set down over the target, clears the neighbours
+        whose tops reach its height (a mug beside a cube set on the table), chosen once per
+        subtask: the yaw nearest the current one whose gap is at least ``PALM_GAP``, else the
+        one with the largest gap; None when the platform has no palm or nothing reaches it."""
+        if self._palm is not None:
+            return self._palm[0]
+        palm = scene.platform.palm
+        held = state.held
+        m = subtask.motion
+        level = self._set_down_level(scene, subtask, held) if held in scene else None
+        if palm is None or level is None or m is None:
+            return None
+        if m.reference is not None:
+            if m.reference not in scene:
+                return None
+            ref = scene.get(m.reference).position
+            c = np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
+        else:
+            c = np.asarray(m.point[:2], float)
+        half_len, half_w, above = palm
+        obj = scene.get(held)
+        bottom = (level + self.DESCENT_HOVER + 0.5 * obj.geometry.height
+                  - float(state.held_offset[2]) + above)  # palm bottom at the set-down
+        tall = [e for e in scene.entities if e.name != held and e.geometry.height > 0
+                and e.top > bottom - 0.005]
+        if not tall:
+            self._palm = (None,)
+            return None
+
+        def gap(yaw: float) -> float:
+            u = np.array([math.cos(yaw), math.sin(yaw)])
+            w = np.array([-u[1], u[0]])
+            out = math.inf
+            for e in tall:
+                d = np.asarray(e.position[:2], float) - c
+                # distance from the circle's centre to the palm rectangle, less its radius
+                dx = max(abs(float(d @ u)) - half_len, 0.0)
+                dy = max(abs(float(d @ w)) - half_w, 0.0)
+                out = min(out, math.hypot(dx, dy) - e.geometry.radius)
+            return out
+
+        yaws = [self.yaw + k * math.pi / 12 for k in (0, 1, -1, 2, -2, 3, -3, 4, -4, 5, -5, 6)]
+        ok = [y for y in yaws if gap(y) >= self.PALM_GAP]
+        best = ok[0] if ok else max(yaws, key=gap)
+        self._palm = (best if ok or gap(best) > gap(self.yaw) else None,)
+        return self._palm[0]
 
     #: the other jaw axis is taken when its fingers clear the neighbours by this much more, m
     JAW_PREFERENCE = 0.01

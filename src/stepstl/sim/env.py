@@ -47,6 +47,9 @@ log = logging.getLogger(__name__)
 GRIPPER_OPEN = 0.084  #: widest jaw opening (m)
 _PALM_RADIUS = 0.062  # half-diagonal of the palm box (0.058 x 0.022 m half-extents)
 _FINGER_DEPTH = 0.022  # fingertips below the tcp site (pads end 0.095 m below the gripper body)
+#: the palm box's half-extents along / across the jaw axis and its bottom above the tcp site
+#: (the box spans 0-0.030 m below the gripper body, the tcp is 0.073 m below it), m
+_PALM = (0.058, 0.022, 0.043)
 #: (tcp height, reach radius from the base in the table plane), tool pointing down, m: the
 #: shoulder-lift/elbow/wrist-1 chain (0.244 + 0.213 m from the shoulder at 0.152 m) carries the
 #: wrist 0.165 m above the tcp and 0.085 m inward, with the 0.131 m lateral wrist offset, so
@@ -402,7 +405,7 @@ class TabletopEnv(gym.Env):
             table_height=0.0, dt=self.config.dt, home=tuple(self.config.home_pos),
             max_speed=self.config.controller.max_speed, ee_radius=_PALM_RADIUS,
             gripper_max_width=GRIPPER_OPEN, finger_depth=_FINGER_DEPTH, base=(0.0, 0.0, 0.0),
-            reach=ARM_REACH,
+            reach=ARM_REACH, palm=_PALM,
         )
 
     def mask_labels(self) -> dict[int, Any]:

@@ -373,7 +373,7 @@ def _lift(obj: str, scene: Scene) -> float:
     transport that follows (``carry_clear`` with ``CARRY_CLEARANCE``, whose zone edge is
     chamfered) already holds where the object was picked -- next to a bowl, a 2 cm lift
     leaves it inside the chamfer, and the place would start violated."""
-    from stepstl.predicates.library import CHAMFER
+    from stepstl.predicates.library import CHAMFER, CHAMFER_DEPTH
 
     ent = scene.get(obj)
     skip = {obj} | scene.beneath({obj})
@@ -386,9 +386,10 @@ def _lift(obj: str, scene: Scene) -> float:
         over = e.top + CARRY_CLEARANCE - scene.platform.table_height
         if beside <= 0:
             continue  # overlapping footprints: a stack's neighbour, not a transport start
-        # carry_clear >= 0 there: beside + CHAMFER * (lift - over) >= 0
+        # carry_clear >= 0 there: beside + max(CHAMFER * (lift - over), -CHAMFER_DEPTH) >= 0
         # (+12 mm: 5 mm to spare and the 4 mm the MPC adds to its predicted guards, doubled)
-        need = max(need, over - beside / CHAMFER + 0.012)
+        if beside - CHAMFER_DEPTH < CHAMFER * 0.012:
+            need = max(need, over - beside / CHAMFER + 0.012)
     return round(need, 4)
 
 

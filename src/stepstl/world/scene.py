@@ -287,6 +287,9 @@ class Platform:
         max_episode_s: longest task the platform runs, seconds: every time in a task spec
             (windows, deadlines, holds) must lie within it (at most ``MAX_EPISODE_S``).
         base: the arm's base, metres (the centre its reach is measured from).
+        palm: ``(half length along the jaw axis, half width, height of its bottom above the
+            tool point)`` of the gripper's palm, metres, or None (unknown): executors turn its
+            long side away from tall neighbours when setting something down.
         reach: ``((z, radius), ...)`` with z increasing: how far from the base, in the table
             plane, the tool point can be placed with the tool pointing down, at height z above
             the world origin (linear in between, the nearest end beyond), metres; None: no
@@ -306,6 +309,7 @@ class Platform:
     max_episode_s: float = 600.0
     base: tuple[float, float, float] = (0.0, 0.0, 0.0)
     reach: tuple[tuple[float, float], ...] | None = None
+    palm: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         lo = _vector(self.workspace_lo, 3, "platform workspace_lo")
@@ -340,6 +344,13 @@ class Platform:
                  "longer than an unattended tabletop episode")
         _bounded(self.max_speed, "platform max_speed", MAX_SPEED_M_S, "m/s",
                  "faster than any tabletop arm moves")
+        if self.palm is not None:
+            palm = _vector(self.palm, 3, "platform palm")
+            if min(palm) < 0:
+                raise SceneError(f"platform palm sizes must be >= 0, got {list(palm)}")
+            for x in palm:
+                _bounded(x, "platform palm", MAX_TOOL_M, "m", "a gripper is centimetres across")
+            object.__setattr__(self, "palm", palm)
         for attr in ("ee_radius", "gripper_max_width", "finger_depth"):
             _bounded(getattr(self, attr), f"platform {attr}", MAX_TOOL_M, "m",
                      "a gripper is centimetres across")
@@ -522,6 +533,7 @@ class Scene:
                 "max_episode_s": p.max_episode_s,
                 "base": list(p.base),
                 "reach": None if p.reach is None else [list(r) for r in p.reach],
+                "palm": None if p.palm is None else list(p.palm),
             },
             "entities": [
                 {
@@ -551,7 +563,7 @@ class Scene:
             top["platform"], "platform",
             required=("workspace_lo", "workspace_hi", "table_height", "dt"),
             optional=("home", "max_speed", "ee_radius", "gripper_max_width", "finger_depth",
-                      "max_episode_s", "base", "reach"),
+                      "max_episode_s", "base", "reach", "palm"),
         )
         platform = Platform(**plat)
         raw = top["entities"]
