@@ -22,6 +22,7 @@ After release the followed pose is held until a frame shows the object clearly a
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -36,6 +37,10 @@ from stepstl.perception.interfaces import (
 )
 from stepstl.perception.pipeline import detect
 from stepstl.world import Entity, Pose, Scene
+
+#: Categories an object let go of above falls into (onto their floor, FLOOR above their bottom).
+HOLLOW = ("bowl", "mug", "cup", "tray", "chest", "basket", "bin")
+FLOOR = 0.005
 
 log = logging.getLogger(__name__)
 
@@ -207,10 +212,34 @@ class PerceivedEnv:
         state = state if state is not None else self.env.robot_state()
         held = state.held
         if self._follow is not None and held != self._follow[0]:
-            self._follow = None  # released: the followed pose is held until seen again
+            # released: the followed pose, settled onto what is beneath it (the object falls;
+            # the open jaws above it often hide it from the camera), is held until seen again
+            name = self._follow[0]
+            self._follow = None
+            if name in self._entities:
+                self._entities[name] = self._landed(self._entities[name])
         if held is not None and self._follow is None and held in self._entities:
             pos = np.asarray(self._entities[held].pose.position, float)
             self._follow = (held, pos - np.asarray(state.ee_position, float))
+
+    def _landed(self, e: Entity) -> Entity:
+        """``e`` resting on the highest surface under its centre: a receptacle's floor, another
+        entity's top, or the table (what it fell onto once let go of)."""
+        x, y, z = e.pose.position
+        half = 0.5 * e.geometry.height
+        level = float(self.env.platform().table_height)
+        for other in self._entities.values():
+            if other.name == e.name or other.geometry.height <= 0:
+                continue
+            if math.hypot(x - other.position[0], y - other.position[1]) >= other.geometry.radius:
+                continue
+            bottom = float(other.position[2]) - 0.5 * other.geometry.height
+            surface = bottom + FLOOR if other.label.category in HOLLOW else float(other.top)
+            if surface <= z - half + 1e-3:
+                level = max(level, surface)
+        if z - half <= level:
+            return e
+        return replace(e, pose=Pose((x, y, level + half), e.pose.yaw))
 
     def update(self) -> PerceptionUpdate:
         """Perceive one frame now and merge it into the held estimates."""

@@ -31,7 +31,7 @@ import numpy as np
 from stepstl.compiler.plan import PlanSubtask
 from stepstl.errors import RuntimeLoopError
 from stepstl.predicates.library import grasp_point, set_down_level
-from stepstl.stl.ast import Always, And, Formula, Predicate
+from stepstl.stl.ast import Always, And, Eventually, Formula, Predicate
 from stepstl.world.scene import Scene
 from stepstl.world.state import RobotState
 
@@ -140,6 +140,8 @@ class MpcExecutor:
                 "build MpcExecutor(dt=plan.dt)"
             )
         formula = tightened(formula, subtask, self.config.safety_margin)
+        self._release_from = release_from(formula, subtask)
+        formula = arrive_early(formula, subtask, self._release_from)
         names = sorted(formula.signals())
         seen = {n: np.asarray(past[n], float) for n in names if n in past}
         self._mpc = MPC(self._model_for(subtask), formula, self._signals(subtask, None, None),
@@ -147,7 +149,6 @@ class MpcExecutor:
         self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
         self._gripper = None
         self._still = 0  # control steps in a row the commanded speed has been ~0
-        self._release_from = release_from(formula, subtask)
         self._descending = False  # the set-down's final descent onto the target has begun
         self._palm: tuple[float | None] | None = None  # the set-down's palm yaw, chosen once
         self._depart = True  # until the open gripper has risen clear of what it let go of
@@ -233,8 +234,12 @@ class MpcExecutor:
             acts = np.asarray(result.actions, float).copy()
             acts[0, :3] = (0.0, 0.0, rise if limit is None else min(rise, limit))
             result = self._replaced(result, x, signals, acts)
-        elif limit is not None:
-            result = self._capped(result, x, signals, limit)
+        else:
+            eager = self._eager(result, state, subtask)
+            if eager is not None:
+                result = self._replaced(result, x, signals, eager)
+            if limit is not None:
+                result = self._capped(result, x, signals, limit)
         self._mpc.commit(result)
         self.last = result
         self.solve_times.append(result.solve_time_s)
@@ -320,6 +325,31 @@ class MpcExecutor:
             return None
         return self.SPEED_FRACTION * self.config.v_max
 
+    #: a plan "idles" while its commanded speed is under this fraction of v_max
+    IDLE_FRACTION = 0.3
+
+    def _eager(self, result, state: RobotState, subtask: PlanSubtask) -> np.ndarray | None:
+        """The plan with its idle prefix cut out, or None when it has none.
+
+        Carrying an object to a target, the subtask's formula is time-invariant over the
+        horizon (guards ``G[0,b]`` and a goal ``F[0,b]`` whose window reaches past it, see
+        arrive_early): a plan that waits and then hurries reaches the goal with the same
+        robustness as one that goes at once, so the MPC can park at the distance it can just
+        cover in one horizon and re-plan the same wait every step (procrastination). The same
+        path flown without the wait passes through the same states, so it keeps every guard
+        and arrives sooner: the executor flies that one.
+        """
+        m = subtask.motion
+        if state.held is None or m is None or m.moves != state.held:
+            return None
+        acts = np.asarray(result.actions, float)
+        speed = np.linalg.norm(acts[:, :3], axis=1)
+        fast = np.flatnonzero(speed >= self.IDLE_FRACTION * self.config.v_max)
+        if fast.size == 0 or fast[0] == 0:
+            return None
+        k = int(fast[0])
+        return np.concatenate([acts[k:], np.zeros_like(acts[:k])])
+
     #: the set-down's final descent starts with the carried object this close to the target
     #: in the table plane (and stops, hysteresis, beyond twice that), m
     DESCENT_NEAR = 0.012
@@ -347,6 +377,14 @@ class MpcExecutor:
         """
         held = state.held
         m = subtask.motion
+        if held is None and self._descending and m is not None and m.moves in scene:
+            # let go: retreat straight up until the fingertips clear what was set down (the
+            # open jaws beside it would catch it on a sideways move, and hide it from a camera)
+            tips = float(x[2]) - scene.platform.finger_depth
+            if tips < scene.get(m.moves).top + self.DEPART_CLEARANCE:
+                return np.array([0.0, 0.0, self.DESCENT_SPEED])
+            self._descending = False
+            return None
         if held is None or m is None or m.moves != held or held not in scene:
             self._descending = False
             return None
@@ -708,6 +746,24 @@ def release_from(formula: Formula, subtask: PlanSubtask) -> int:
         if held:
             first = max(first, int(part.hi) + 1)
     return first
+
+
+def arrive_early(formula: Formula, subtask: PlanSubtask, release: int) -> Formula:
+    """The formula the MPC plans with when the subtask may not let go before local step
+    ``release`` (a window opening at ``a > 0``): each goal ``F[a,b](goal)`` planned as
+    ``F[0,b](goal)``, so that the arm brings the object to the target at once and holds it
+    there, set down but not released, until the window opens (the release is the completion
+    event: see docs/timing.md). Planning for ``F[a,b]`` directly leaves the arm idling far
+    away until the window is inside the horizon, and then too little time to arrive. The
+    monitor still checks the compiled formula."""
+    if release <= 0:
+        return formula
+    parts = formula.args if len(subtask.clauses) > 1 and isinstance(formula, And) else (formula,)
+    if len(parts) != len(subtask.clauses):
+        return formula
+    out = [Eventually(p.arg, 0, p.hi) if c.kind == "goal" and isinstance(p, Eventually)
+           and p.lo > 0 else p for p, c in zip(parts, subtask.clauses)]
+    return out[0] if len(out) == 1 else And(tuple(out))
 
 
 def guard_channels(subtask: PlanSubtask) -> tuple[str, ...]:
