@@ -64,8 +64,8 @@ def test_a_finished_goal_broken_later_recalls_with_the_kept_clause():
     assert fb.reason is Reason.VIOLATION and fb.subtask == 1  # while "away" was active
     assert fb.label == "kept.0.0.goal" and fb.constraint.kind == "goal"
     assert "kept after it completed" in fb.constraint.words
-    # at_offset's margin: 2 cm tolerance minus the 5 cm it was knocked
-    assert fb.margin == pytest.approx(0.02 - 0.05, abs=1e-6)
+    # at_offset's margin: the place's 1 cm tolerance minus the 5 cm it was knocked
+    assert fb.margin == pytest.approx(0.01 - 0.05, abs=1e-6)
     # judged once the cube lay still again, not while it was "moving"
     assert ep.outcomes[0].status is SubtaskStatus.COMPLETED
     assert fb.step >= 40 + 24  # once a whole window (25 observations) after the knock
@@ -227,11 +227,11 @@ def test_the_task_is_done_only_once_the_world_is_at_rest():
     hold = [r for r in ep.history if r.step > done.step]
     assert hold and all(r.executor == "hold" for r in hold)
     assert all(np.allclose(r.robot["ee_velocity"], 0) for r in hold[1:])
-    # the goal is judged on the settled state: 4 cm of slide breaks the 2 cm tolerance
+    # the goal is judged on the settled state: 4 cm of slide breaks the 1 cm tolerance
     ep = run(plan, DropEnv(), {"mpc": Straight(AWAY)})
     assert ep.status is EpisodeStatus.FAILED
     assert ep.feedback.label == "kept.0.0.goal"
-    assert ep.feedback.margin == pytest.approx(0.02 - 0.04, abs=1e-6)
+    assert ep.feedback.margin == pytest.approx(0.01 - 0.04, abs=1e-6)
 
 
 def test_a_world_that_never_settles_times_out_the_settle_phase():

@@ -209,6 +209,7 @@ class KeptGoals:
     def __init__(self, speed: float) -> None:
         self.speed = float(speed)
         self.kept: dict[str, _Kept] = {}
+        self._broken: dict[str, int] = {}  # step of the first broken reading, per label
         self.plans = 0  # replans so far: labels of later plans' goals say which plan they are
 
     def start(self, plan: Plan, subtask: PlanSubtask, obs: Observation, *,
@@ -246,7 +247,16 @@ class KeptGoals:
         for g in self.kept.values():
             if not all(obs.motion.at_rest(o, self.speed) for o in g.objects if o in obs.scene):
                 continue  # judged once its objects lie still
-            out.append(Check(g.label, self._margin(g, obs), g.clause))
+            margin = self._margin(g, obs)
+            if margin < 0:
+                # broken for a whole motion window since the first broken reading: the window's
+                # speed fit lags a slide that has just begun, so that reading can be mid-slide
+                first = self._broken.setdefault(g.label, obs.step)
+                if obs.step - first < obs.motion.window - 1:
+                    continue
+            else:
+                self._broken.pop(g.label, None)
+            out.append(Check(g.label, margin, g.clause))
         return out
 
     @staticmethod
