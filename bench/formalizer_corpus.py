@@ -1,7 +1,7 @@
 """The offline formalizer on its corpus: exact-match rates of the tuned and held-out splits, the
 refusals, and planning time per instruction.
 
-    python bench/formalizer_corpus.py               # both splits, 5 timed repeats
+    python bench/formalizer_corpus.py               # all splits, 5 timed repeats
     python bench/formalizer_corpus.py --failures    # also list the held-out misses
     python bench/formalizer_corpus.py --json out.json
 
@@ -14,7 +14,7 @@ does not define yet are scored on their structure.
 
 Timing: ``time.perf_counter`` around ``draft(request)`` per instruction, after one untimed
 warm-up pass over the corpus (it compiles each scene's patterns and loads lemminflect's tables);
-the median of the repeats per instruction is reported, then the median and max over entries.
+the median of the repeats per instruction is reported, then the median, p95 and max over entries.
 The issue-16 case (4000 repeated constraint phrases, 4000 clauses) is timed once each.
 """
 
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import sys
 import time
@@ -87,8 +88,15 @@ def score(entries, scene_map, repeats: int) -> dict:
         "refused_but_plannable": sum(r["outcome"] == "refused" for r in rows),
         "must_refuse": len(must),
         "must_refuse_right": sum(r["outcome"] == "refused_right" for r in must),
-        "median_ms": statistics.median(ms), "max_ms": max(ms), "rows": rows,
+        "median_ms": statistics.median(ms), "p95_ms": _p95(ms), "max_ms": max(ms),
+        "rows": rows,
     }
+
+
+def _p95(values: list[float]) -> float:
+    """The 95th percentile (nearest rank)."""
+    xs = sorted(values)
+    return xs[max(0, min(len(xs) - 1, math.ceil(0.95 * len(xs)) - 1))]
 
 
 def long_inputs(scene_map) -> list[tuple[str, float, str]]:
@@ -125,32 +133,38 @@ def main() -> None:
     heldout_all = load("heldout")
     heldout = [e for e in heldout_all if e.instruction not in tuned_texts]
     dropped = [e.id for e in heldout_all if e.instruction in tuned_texts]
+    heldout2 = load("heldout2")
     t0 = time.perf_counter()
     draft(PlanRequest(tuned[0].instruction, scene_map[tuned[0].scene]))
     cold = time.perf_counter() - t0
     t0 = time.perf_counter()
-    for e in tuned + heldout:  # warm-up
+    for e in tuned + heldout + heldout2:  # warm-up
         try:
             draft(PlanRequest(e.instruction, scene_map[e.scene]))
         except StepError:
             pass
     warm = time.perf_counter() - t0
     results = {"tuned": score(tuned, scene_map, args.repeats),
-               "heldout": score(heldout, scene_map, args.repeats)}
+               "heldout": score(heldout, scene_map, args.repeats),
+               "heldout2": score(heldout2, scene_map, args.repeats)}
     print(f"first instruction of the process (lemminflect tables, pattern compiles): "
-          f"{cold * 1e3:.0f} ms; warm-up pass over {len(tuned) + len(heldout)} instructions: "
+          f"{cold * 1e3:.0f} ms; warm-up pass over {len(tuned) + len(heldout) + len(heldout2)} instructions: "
           f"{warm:.2f} s")
+    total = len(old) + len(tuned) + len(heldout_all) + len(heldout2)
+    held = len(heldout_all) + len(heldout2)
+    print(f"corpus: {total} instructions ({len(old)} instructions.yaml + {len(tuned)} tuned, "
+          f"{held} held out = {100 * held / total:.0f} %)")
     if dropped:
         print(f"held-out entries repeating a tuned instruction, not scored: {', '.join(dropped)}")
     print()
     print("| split | entries | exact | rate | silently wrong | refused but plannable "
-          "| must-refuse right | median ms | max ms |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| must-refuse right | median ms | p95 ms | max ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name, r in results.items():
         print(f"| {name} | {r['n']} | {r['exact']} | {100 * r['rate']:.1f} % "
               f"| {r['silently_wrong']} | {r['refused_but_plannable']} "
               f"| {r['must_refuse_right']} / {r['must_refuse']} | {r['median_ms']:.1f} "
-              f"| {r['max_ms']:.1f} |")
+              f"| {r['p95_ms']:.1f} | {r['max_ms']:.1f} |")
     print()
     print("| long input | seconds | result |")
     print("|---|---|---|")

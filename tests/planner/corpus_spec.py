@@ -9,12 +9,14 @@ words and the scene's poses (not from the planner's output), in this notation:
 * ``"!reason"``: the instruction must be refused; reasons: ``entity`` (no such entity: an
   EntityReferenceError), ``window`` (an empty or reversed time window), ``keepout`` (a goal
   inside a keep-out zone), ``limit`` (a time beyond the platform's episode length),
-  ``unmapped:WORD`` (a FormalizationError naming WORD).
+  ``unmapped:WORD`` (a FormalizationError naming WORD), ``workspace`` (a target outside the
+  workspace).
 * otherwise subtasks separated by ``;``, then optionally ``||`` and the spec's global
   constraints. A subtask is ``SKILL ARGS {constraint} {constraint} ...``:
 
   - ``pick OBJ`` | ``place OBJ REF [DX,DY]`` | ``push OBJ REF [DX,DY]`` | ``stack OBJ BASE`` |
-    ``hover TARGET [H]`` | ``move_to TARGET [DX,DY]`` | ``wait SECONDS`` | ``home``
+    ``hover TARGET [H]`` | ``move_to TARGET [DX,DY]`` | ``move_to @X,Y,Z`` (a point, cm) |
+    ``wait SECONDS`` | ``home``
   - ``P OBJ REF [DX,DY]`` is ``pick OBJ; place OBJ REF [DX,DY]``, ``S OBJ BASE`` is
     ``pick OBJ; stack OBJ BASE``: their timing, hold, band and region constraints go on the
     place / stack, the others on both subtasks.
@@ -65,7 +67,7 @@ class Entry:
 
 
 def load(split: str) -> list[Entry]:
-    """The entries of ``corpus/<split>.yaml`` (``tuned`` or ``heldout``)."""
+    """The entries of ``corpus/<split>.yaml`` (``tuned``, ``heldout`` or ``heldout2``)."""
     rows = yaml.safe_load((CORPUS_DIR / f"{split}.yaml").read_text(encoding="utf-8"))
     return [Entry(str(r[0]), str(r[1]), str(r[2]), str(r[3]), split) for r in rows]
 
@@ -170,6 +172,8 @@ def parse_expected(text: str) -> Expected:
             params = {"target": args[0]}
             if len(args) > 1:
                 params["height"] = _cm(args[1])
+        elif skill == "move_to" and args[0].startswith("@"):
+            params = {"point": [float(v) / 100.0 for v in args[0][1:].split(",")]}
         elif skill == "move_to":
             params = {"target": args[0]}
             if len(args) > 1:
@@ -186,7 +190,7 @@ def parse_expected(text: str) -> Expected:
 
 # --- comparison ---------------------------------------------------------------------------
 
-_LENGTH_FIELDS = {"offset", "height", "margin", "clearance", "min", "max", "x", "y"}
+_LENGTH_FIELDS = {"offset", "point", "height", "margin", "clearance", "min", "max", "x", "y"}
 
 
 def _close(a: Any, b: Any, tol: float) -> bool:
@@ -277,6 +281,8 @@ def refusal_reason(exc: Exception) -> str:
         return "keepout"
     if "episode" in msg:
         return "limit"
+    if "outside the workspace" in msg:
+        return "workspace"
     if "window" in msg and ("empty" in msg or "ends" in msg or "no time" in msg):
         return "window"
     if isinstance(exc, FormalizationError):
