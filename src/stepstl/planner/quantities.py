@@ -23,6 +23,7 @@ TIME_UNITS: dict[str, float] = {
     "s": 1.0, "sec": 1.0, "secs": 1.0, "second": 1.0, "seconds": 1.0,
     "ms": 0.001, "millisecond": 0.001, "milliseconds": 0.001,
     "min": 60.0, "mins": 60.0, "minute": 60.0, "minutes": 60.0,
+    "h": 3600.0, "hr": 3600.0, "hrs": 3600.0, "hour": 3600.0, "hours": 3600.0,
 }
 #: Speed tokens (built by :func:`merge_speed_units`) -> m/s.
 SPEED_UNITS: dict[str, float] = {f"{u}/s": v for u, v in LENGTH_UNITS.items()}

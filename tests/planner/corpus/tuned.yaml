@@ -180,7 +180,7 @@
 - [t165, tabletop, "Take the green cube and drop it into the blue bowl.", "P green_cube blue_bowl"]
 - [t166, tabletop, "Put the red cube in the tray, thanks a lot.", "P red_cube tray"]
 - [t167, tabletop, "Move the red cube 5 cm to the right.", "P red_cube white_bowl 18,3"]
-- [t168, tabletop, "Move the gripper 10 cm to the left.", "!unmapped:10 cm to the left"]
+- [t168, tabletop, "Move the gripper 10 cm to the left.", "move_to @-10,17,28"]
 - [t169, tabletop, "So, what I'd like you to do is put the red cube in the tray.", "P red_cube tray"]
 - [t170, tabletop, "Can the red cube be put on the plate?", "P red_cube plate"]
 - [t171, tabletop, "Put the green cube in the bowl on the right.", "P green_cube blue_bowl"]

@@ -77,6 +77,19 @@ class ClauseParser(Reader):
                 and self.peek(2) in ("tower", "stack", "pile"):
             self.i += 3
             return self._tower(start, None)
+        if w in ("hand", "give", "pass", "offer", "present"):
+            got = self._handover(start)
+            if got is not None:
+                return got
+        if w in ("swap", "switch", "exchange", "interchange", "trade"):
+            got = self._swap(start)
+            if got is not None:
+                return got
+        if w in ("arrange", "line", "lay", "put", "place", "set", "organize", "organise",
+                 "position", "move", "order"):
+            got = self._row(start)
+            if got is not None:
+                return got
         if w == "stack":
             self.i += 1
             return self._stack(start)
@@ -118,6 +131,17 @@ class ClauseParser(Reader):
             self.i += 1
             self.take(*GRIPPER)
             return self._gripper(start)
+        if w in ("lower", "raise", "lift", "drop") and any(self.at(f"{w} {g}") for g in GRIPPER):
+            # "lower the gripper (by) 10 cm": a vertical move from where the tool is
+            self.i += 1
+            self.take(*GRIPPER)
+            self.take("by")
+            d = self.distance()
+            if d is None:
+                return self._fail(start)
+            sign = 1.0 if w == "raise" or w == "lift" else -1.0
+            return Clause("move_to", "", start, relation=Relation(
+                "shift", (), d, self.text(start, self.i), offset=(0.0, 0.0), lift=sign * d))
         if w in PUSH_VERBS:
             self.i += 1
             objs = self.phrases(bare_colors=True)
@@ -294,9 +318,54 @@ class ClauseParser(Reader):
         self.i = save
         return None
 
+    def _handover(self, start: int) -> Clause | None:
+        """ "hand me the cup", "hand over the block", "give the cube to me"."""
+        save = self.i
+        self.i += 1
+        to_me = self.take("me over", "over to me", "me", "us", "over") is not None
+        objs = self.phrases(bare_colors=True)
+        if objs and self.take("over to me", "over to us", "to me", "to us", "over",
+                              "to the user", "to the person", "to the human") is not None:
+            to_me = True
+        if not objs or not to_me:
+            self.i = save
+            return None
+        return Clause("handover", "", start, objects=tuple(objs))
+
+    def _swap(self, start: int) -> Clause | None:
+        """ "swap the red and blue cubes", "switch the positions of A and B", "swap A with B"."""
+        save = self.i
+        self.i += 1
+        self.take("the positions of", "the places of", "positions of", "places of", "round",
+                  "around")
+        objs = self.phrases(bare_colors=True)
+        if len(objs) == 1 and self.take("with", "and"):
+            objs += self.phrases(bare_colors=True)
+        if not objs:
+            self.i = save
+            return None
+        self.take("round", "around", "over", "places", "positions", "their places",
+                  "their positions")
+        return Clause("swap", "", start, objects=tuple(objs))
+
+    def _row(self, start: int) -> Clause | None:
+        """ "arrange the cubes in a row", "line up the blocks", "put the cups side by side"."""
+        save = self.i
+        self.i += 1
+        up = self.take("up", "out") is not None
+        objs = self.phrases(bare_colors=True)
+        got = self.take("in a row", "in a line", "in a straight line", "into a row",
+                        "into a line", "side by side", "in one row", "in a single row",
+                        "next to each other", "beside each other")
+        if not objs or (got is None and not (self.w[start] == "line" and up)):
+            self.i = save
+            return None
+        self.take("from left to right", "left to right")
+        return Clause("row", "", start, objects=tuple(objs))
+
     def _gripper(self, start: int) -> Any:
         save = self.i
-        self.take("to")
+        self.take("to", "by")
         d = self.distance()
         if self.take("above", "over"):
             target = self.phrase()

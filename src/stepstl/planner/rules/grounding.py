@@ -10,7 +10,7 @@ from typing import Any
 from stepstl.errors import EntityReferenceError, FormalizationError, PlannerError
 from stepstl.planner import quantities as q
 from stepstl.planner.lexicon import listing, resolve
-from stepstl.planner.rules.placing import Placer
+from stepstl.planner.rules.arranging import Arranger
 from stepstl.planner.rules.state import State, annotate, entity_words
 from stepstl.planner.rules.tree import Choice, Clause, Cond, Condition, Item, Once
 from stepstl.skills.catalog import CONSTRAINT_KINDS
@@ -30,7 +30,7 @@ _TIME_FIELDS = {"time_window": ("start", "end"), "deadline": ("by",), "not_befor
                 "hold_for": ("duration",)}
 
 
-class Builder(Placer):
+class Builder(Arranger):
     """Pass 4: grounds the parse tree in the scene, one path per choice of alternatives."""
 
     def nearest_first(self, choice: Choice, st: State) -> Choice:
@@ -225,10 +225,8 @@ class Builder(Placer):
         elif k == "move_to":
             rel = clause.relation
             if rel.kind == "shift":
-                raise FormalizationError(
-                    f"cannot map '{rel.text}' for the gripper: a gripper move needs an entity to "
-                    "measure from ('move the gripper 10 cm left of the mug')",
-                    instruction=self.request.instruction, unmapped=(rel.text,))
+                self.tool_move(st, rel)
+                return self._finish(clause, st, before)
             if rel.kind in ("to", "on", "in"):
                 target = self.one(rel.refs[0], st)
                 self.add(st, "move_to", {"target": target}, f"move the gripper to {entity_words(target)}")
@@ -243,6 +241,23 @@ class Builder(Placer):
             self.add(st, "wait", {"duration": clause.value}, f"wait {q.seconds_text(clause.value)}")
         elif k == "home":
             self.add(st, "go_home", {}, "return to the home position")
+        elif k == "handover":
+            self.hand_over(st, clause)
+        elif k == "row":
+            self.row(st, clause)
+        elif k == "swap":
+            self.swap(st, clause)
+        self._finish(clause, st, before)
+
+    def _finish(self, clause: Clause, st: State, before: int) -> None:
+        """Attach the clause's constraints to its new subtasks; track the tool point."""
+        for d in st.drafts[before:]:
+            if d["skill"] == "go_home":
+                st.tool = tuple(self.scene.platform.home)
+            elif d["skill"] == "move_to" and "point" in d["params"]:
+                st.tool = tuple(d["params"]["point"])
+            elif d["skill"] != "wait":
+                st.tool = None
         new = st.drafts[before:]
         items = clause.items
         if clause.negated:

@@ -27,7 +27,10 @@ _TU = _alt(q.TIME_UNITS)
 _SU = _alt(q.SPEED_UNITS)
 _TRAIL = (r"(?: (?:from now|from the start|after the start|after starting|have passed|has passed"
           r"|have elapsed|has elapsed|into the task|at the latest|or less|or sooner|or more"
-          r"|or later|in total|of the start|of starting))?")
+          r"|or later|in total|of the start|of starting|are up|is up|are over|is over|have gone by"
+          r"|has gone by|go by|goes by))?")
+#: "at t=3", "at 4 seconds": the completion happens within this many seconds of the time named.
+AT_TOLERANCE = 0.5
 _ANCHOR = (r"(?:from now|from the start|after the start|after starting|into the task"
            r"|after you start|of the start|of starting)")
 _SCOPE = (r"throughout(?: the (?:whole |entire )?(?:task|motion))?|at all times|the whole time"
@@ -308,6 +311,21 @@ class Extractor:
                 return Item(kind, {key: q.duration(v, u)}, (), text)
             return make
 
+        def at(m, starts, text):
+            g = m.groupdict()
+            v = float(g["t1"] or g["t2"])
+            u = g["u1"] or g["u2"] or "s"
+            t = q.duration(v, u)
+            return Item("time_window", {"start": max(t - AT_TOLERANCE, 0.0),
+                                        "end": t + AT_TOLERANCE}, (), text)
+
+        self.consume(  # "at t=3", "at 4 seconds", "at the 5 s mark": a completion at a time
+            rf"(?:exactly |precisely |right )?at (?:exactly |precisely )?(?:t = (?P<t1>{_NUM})"
+            rf"(?: (?P<u1>{_TU}))?|(?:the )?(?P<t2>{_NUM}) (?P<u2>{_TU})(?: mark)?)"
+            rf"(?: {_ANCHOR})?", at)
+        self.consume(  # "by the 7 second mark"
+            rf"(?:by|before|no later than) the (?P<t>{_NUM} (?:{_TU})) mark",
+            timed("deadline", "by"))
         self.consume(
             rf"(?:no sooner than|not sooner than|not before|no earlier than|not earlier than"
             rf"|not until|only after|after|at the earliest at|at the earliest after|at least)"

@@ -14,6 +14,7 @@ from stepstl.planner.rules.grounding import Builder
 from stepstl.planner.rules.phrases import Extractor
 from stepstl.planner.rules.sequence import Parser
 from stepstl.planner.rules.state import State
+from stepstl.planner.rules.timeline import check_timeline
 from stepstl.planner.rules.tokens import drop_fillers, merge_compounds, tokenize
 from stepstl.planner.rules.tree import Choice, Cond, Item, Once
 from stepstl.planner.rules.words import KNOWN_VERBS
@@ -114,7 +115,8 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
             unmapped=(text,))
     globals_ = _scope(parser)
     builder = Builder(request, vocab)
-    start = State([], None, {e.name: e.position for e in scene.entities}, Context())
+    start = State([], None, {e.name: e.position for e in scene.entities}, Context(),
+                  tool=tuple(scene.platform.home))
     gl = [builder.constraint(item, start.copy()) for item in globals_]
     for c in gl:
         builder.check_times(c)
@@ -134,6 +136,7 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
                     f"'{item.text}' cannot apply to any step of {text!r}: no skill used there "
                     f"({', '.join(sorted({d['skill'] for d in st.drafts}))}) takes a {item.kind} "
                     "constraint", instruction=text, unmapped=(item.text,))
+        check_timeline(st.drafts, builder.episode_s())
         keepout = builder.keepout_problem(st, gl)
         if keepout is not None:
             if not has_choice:

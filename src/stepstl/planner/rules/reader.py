@@ -185,12 +185,17 @@ class Reader:
                             "further away", "farther away", "away from you", "further back",
                             "farther back", "forward", "forwards", "backward", "backwards",
                             "back", "to the left", "to the right", "leftward", "rightward",
-                            "left", "right")
+                            "left", "right", "upwards", "upward", "up", "higher", "downwards",
+                            "downward", "down", "lower")
             if got is not None and (self.end() or self.peek() in _ENDS):
                 if "left" in got:
                     return "left"
                 if "right" in got:
                     return "right"
+                if got in ("upwards", "upward", "up", "higher"):
+                    return "up"
+                if got in ("downwards", "downward", "down", "lower"):
+                    return "down"
                 if got in ("further away", "farther away", "away from you", "further back",
                            "farther back", "forward", "forwards"):
                     return "behind"
@@ -269,6 +274,9 @@ class Reader:
             kind = "to"
         if kind is None and d is not None:
             kind = self._shift_direction()
+            if kind in ("up", "down"):  # "move the gripper 10 cm up"
+                return Relation("shift", (), d, self.text(start, self.i), offset=(0.0, 0.0),
+                                lift=d if kind == "up" else -d)
             if kind is not None:  # "move the cube 5 cm to the right": from where it is
                 off = {"left": (-d, 0.0), "right": (d, 0.0), "front": (0.0, -d),
                        "behind": (0.0, d)}[kind]

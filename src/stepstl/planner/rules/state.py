@@ -22,10 +22,13 @@ class State:
     #: (draft index, object, planned table-plane target) of every place / push / stack
     targets: list[tuple[int, str, tuple[float, float]]] = field(default_factory=list)
     over: str | None = None  # what the gripper last hovered over ("then release it")
+    #: where the tool point is after the subtasks so far, when the plan fixes it (at the start,
+    #: after go_home or a move to a point); None after a motion that ends anywhere else
+    tool: tuple[float, float, float] | None = None
 
     def copy(self) -> State:
         return State(copy.deepcopy(self.drafts), self.held, dict(self.poses), self.ctx.copy(),
-                      list(self.skipped), list(self.targets), self.over)
+                      list(self.skipped), list(self.targets), self.over, self.tool)
 
 
 def entity_words(entity: str) -> str:

@@ -125,7 +125,10 @@ FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(sorted((tuple(p.split()) for
     "without disturbing anything else", "without touching other things", "try to",
     "for me", "please", "kindly", "carefully", "gently", "making sure that", "making sure",
     "what i would like you to do is", "what i want you to do is", "what i need you to do is",
-    "here is what to do :", "your task is to", "the task is to", "your job is to",
+    "here is what to do :", "i would appreciate it if you could",
+    "i would appreciate it if you would", "i would appreciate it if", "it would be great if",
+    "it would be nice if", "it would be good if", "it'd be great if", "it'd be nice if",
+    "would you be so kind as to", "do me a favour and", "do me a favor and", "your task is to", "the task is to", "your job is to",
 )), key=len, reverse=True))
 _FILLERS_BY_FIRST: dict[str, list[tuple[str, ...]]] = {}
 for _p in FILLER_PHRASES:

@@ -47,6 +47,7 @@ class Relation:
     distance: float | None = None
     text: str = ""
     offset: tuple[float, float] | None = None  # kind "offset": "5 cm right and 3 cm behind"
+    lift: float = 0.0  # kind "shift" of the gripper: "10 cm up" (+) / "down" (-), metres
 
 
 @dataclass
