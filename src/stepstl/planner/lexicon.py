@@ -216,6 +216,18 @@ def _postmodifiers(words: Sequence[str], j: int, vocab: Vocabulary,
             if got is not None:
                 ph = Phrase(**{**ph.__dict__, "rank": (how, got[0])})
                 j = got[1]
+    for lead in (("that", "is"), ("which", "is"), ()):  # "which is furthest to the right"
+        k = j + len(lead)
+        if ph.rank is None and _at(words, j, lead) and k < n and words[k] in (
+                "furthest", "farthest", "most", "the"):
+            k += 1
+            if _at(words, k, ("to", "the")):
+                k += 2
+            if k < n and words[k] in ("left", "right") and not (
+                    k + 1 < n and words[k + 1] in ("of", "side", "-", "hand")):
+                ph = Phrase(**{**ph.__dict__, "rank": (words[k], None)})
+                j = k + 1
+                break
     for side, how in ((("on", "the", "left"), "left"), (("on", "the", "right"), "right"),
                       (("at", "the", "back"), "back"), (("at", "the", "front"), "front")):
         if ph.rank is None and _at(words, j, side) and not (
@@ -278,7 +290,10 @@ def _read_phrase(words: Sequence[str], i: int, vocab: Vocabulary,
         if got is not None and k < n and words[k] in ("is", "one"):
             k += 2 if words[k] == "one" and k + 1 < n and words[k + 1] == "is" else 1
             if k < n and words[k] in ("closer", "nearer", "closest", "nearest"):
-                return Phrase("", head=got[0], rank=("subject", None)), k + 1
+                k += 1
+                if k + 1 < n and words[k] == "to" and words[k + 1] in ("it", "them"):
+                    k += 2  # "whichever bowl is closer to it"
+                return Phrase("", head=got[0], rank=("subject", None)), k
     if w == "it":
         return Phrase("", pronoun="it"), i + 1
     if w in ("them", "they"):

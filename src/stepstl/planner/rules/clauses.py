@@ -69,7 +69,8 @@ class ClauseParser(Reader):
         if w in ("release", "let") or (w in ("drop",) and self.peek(1) in ("it", "them")
                                        and self.peek(2) in BOUNDARY + (None,)):
             return self._release(start)
-        if w in ("keep", "hold") and self.peek(1) not in ("it", "them", "still", "there"):
+        if w in ("keep", "hold") and (self.peek(1) not in ("it", "them", "still", "there") or (
+                self.peek(1) in ("it", "them") and self.peek(2) in ("above", "over"))):
             got = self._carry_over(start)
             if got is not None:
                 return got
@@ -101,7 +102,9 @@ class ClauseParser(Reader):
         if w == "wait" or w == "pause" or (w in ("stay", "hold", "remain", "sit")
                                            and self.peek(1) == "still"):
             self.i += 2 if self.peek(1) == "still" else 1
+            self.take("another", "a further", "an additional", "an extra", "a further")
             self.take("for")
+            self.take("another", "a further", "an additional", "an extra")
             self.take("at least", "about", "around", "roughly", "exactly")
             d = self.duration()
             if d is None:
@@ -222,6 +225,11 @@ class ClauseParser(Reader):
             if ph is not None:
                 return ("first", ph)
         self.i = save
+        self.take(",")
+        ph = self.phrase(bare_colors=True)  # "..., the blue one first"
+        if ph is not None and self.take("first", "goes first", "comes first"):
+            return ("first", ph)
+        self.i = save
         return order
 
     def _subject_first(self, start: int) -> Any:
@@ -248,6 +256,11 @@ class ClauseParser(Reader):
                 or objs and not links and self.at(",") and self.peek(1) in KNOWN_VERBS:
             self.i += 1  # "The red cube, put it in the tray": the subject stands first
             return Clause("mention", "", start, objects=tuple(objs))
+        if objs and not links and not self.wanted and (
+                self.at("into") or self.at("onto") or (self.at(",") and self.peek(1) in (
+                    "into", "onto"))):
+            self.take(",")  # "Orange block into the basket.": a terse, verbless order
+            links = 1
         if not objs or not (links or self.wanted):
             self.i = save
             return None

@@ -223,16 +223,20 @@ class Extractor:
             rf"(?:higher than|more than|above|over)"
             rf"|(?:keep|keeping|hold|holding)(?: it| them)? (?:below|under|lower than|no higher "
             rf"than|at most)|(?:staying|stay|remaining|remain) (?:below|under|lower than)"
-            rf"|no higher than|at a height of at most) (?P<h>{_NUM} (?:{_LU}))"
+            rf"|no higher than|at a height of at most|(?:and )?never (?:higher than|above)"
+            rf"|(?:and )?never more than) (?P<h>{_NUM} (?:{_LU}))"
             rf"(?: (?:high|above the table|off the table|in height|up))?{sc2}",
             height("max_height"))
         self.consume(
             rf"{sc}{pre}(?:at most|no more than|not more than) (?P<h>{_NUM} (?:{_LU})) "
             rf"(?:high|above the table|off the table|in height){sc2}", height("max_height"))
         self.consume(
-            rf"{sc}{pre}{lift}(?: it| them)? (?:up )?(?:by )?(?:at least|a minimum of|no less than"
+            rf"{sc}{pre}(?:(?:it|they) (?:is|are|gets|get|will be) )?(?:{lift}|lifted|raised"
+            rf"|carried)(?: it| them)? (?:up )?(?:by )?(?:at least|a minimum of|no less than"
             rf"|not less than) (?P<h>{_NUM} (?:{_LU}))"
-            rf"(?: (?:high|above the table|off the table|up|into the air))?{sc2}",
+            rf"(?: (?:high|above the table|off the table|up|into the air))?"
+            rf"(?: (?:on the way|along the way|on its way|in transit|while carrying it"
+            rf"|during the carry))?{sc2}",
             height("min_lift"))
 
         def band(m, starts, text):

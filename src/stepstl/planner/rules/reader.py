@@ -215,6 +215,10 @@ class Reader:
         ph = Phrase(**{**got[0].__dict__, "text": self.text(self.i, got[1])})
         self.i = got[1] + 1
         side = self.peek()
+        if side in ("edge", "side", "rim", "border") and not (
+                self.peek(1) is not None and self.peek(1) not in _ENDS):
+            self.i += 1  # "at the plate's edge": beside it, as "next to"
+            return Relation("next", (ph,), None, self.text(start, self.i))
         kind = {"far": "behind", "back": "behind", "rear": "behind", "near": "front",
                 "front": "front", "left": "left", "right": "right"}.get(side or "")
         if kind is None or self.peek(1) not in ("side", "edge", "end"):

@@ -5,7 +5,7 @@ from __future__ import annotations
 PICK_VERBS = ("pick", "grab", "grasp", "lift", "take", "collect", "fetch")
 PLACE_VERBS = ("put", "place", "set", "drop", "lay", "position", "move", "bring", "carry",
                "get", "leave", "stand", "lower", "shift", "deposit", "rest", "plant", "park",
-                "transfer", "take", "relocate", "deposit")
+                "transfer", "take", "relocate", "deposit", "pop", "stick", "plonk")
 PUSH_VERBS = ("push", "slide", "shove", "nudge", "drag")
 GRIPPER = ("the gripper", "the end effector", "the end - effector", "the hand", "your hand",
             "the arm", "the robot arm", "your arm", "the tool", "yourself")
