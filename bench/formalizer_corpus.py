@@ -133,7 +133,10 @@ def main() -> None:
     heldout_all = load("heldout")
     heldout = [e for e in heldout_all if e.instruction not in tuned_texts]
     dropped = [e.id for e in heldout_all if e.instruction in tuned_texts]
-    heldout2 = load("heldout2")
+    heldout2_all = load("heldout2")
+    seen = tuned_texts | {e.instruction for e in heldout_all}
+    heldout2 = [e for e in heldout2_all if e.instruction not in seen]
+    dropped += [e.id for e in heldout2_all if e.instruction in seen]
     t0 = time.perf_counter()
     draft(PlanRequest(tuned[0].instruction, scene_map[tuned[0].scene]))
     cold = time.perf_counter() - t0
@@ -150,8 +153,8 @@ def main() -> None:
     print(f"first instruction of the process (lemminflect tables, pattern compiles): "
           f"{cold * 1e3:.0f} ms; warm-up pass over {len(tuned) + len(heldout) + len(heldout2)} instructions: "
           f"{warm:.2f} s")
-    total = len(old) + len(tuned) + len(heldout_all) + len(heldout2)
-    held = len(heldout_all) + len(heldout2)
+    total = len(old) + len(tuned) + len(heldout_all) + len(heldout2_all)
+    held = len(heldout_all) + len(heldout2_all)
     print(f"corpus: {total} instructions ({len(old)} instructions.yaml + {len(tuned)} tuned, "
           f"{held} held out = {100 * held / total:.0f} %)")
     if dropped:

@@ -24,6 +24,7 @@ from .corpus_spec import HERE, differences, load, parse_expected, refused_rightl
 SCENES = scenes()
 TUNED = load("tuned")
 HELDOUT = load("heldout")
+HELDOUT2 = load("heldout2")
 PLANNER = RuleBasedPlanner()
 
 
@@ -37,12 +38,13 @@ def _kinds(entry) -> set[str]:
 
 def test_the_corpus_has_300_instructions_on_three_scenes_and_a_quarter_held_out():
     old = yaml.safe_load((HERE / "instructions.yaml").read_text(encoding="utf-8"))
-    total = len(TUNED) + len(HELDOUT) + len(old)
+    total = len(TUNED) + len(HELDOUT) + len(HELDOUT2) + len(old)
     assert total >= 300
-    # the held-out split was written first, as a quarter of the corpus planned then (80 of 314);
-    # tuned entries added while tuning bring it to 80 of 330
-    assert len(HELDOUT) >= 80 and len(HELDOUT) >= 0.24 * total
-    ids = [e.id for e in TUNED + HELDOUT]
+    # two held-out splits, each written before the parser was tuned in its round; together
+    # well over a quarter of the corpus
+    assert len(HELDOUT) >= 80 and len(HELDOUT2) >= 80
+    assert len(HELDOUT) + len(HELDOUT2) >= 0.25 * total
+    ids = [e.id for e in TUNED + HELDOUT + HELDOUT2]
     assert len(set(ids)) == len(ids)
     tuned = [e.instruction for e in TUNED] + [c["instruction"] for c in old]
     assert len(set(tuned)) == len(tuned)
@@ -50,7 +52,12 @@ def test_the_corpus_has_300_instructions_on_three_scenes_and_a_quarter_held_out(
     # h058 repeats an instruction of instructions.yaml (found after the split was written);
     # the benchmark scores the held-out split without it
     assert [e.id for e in HELDOUT if e.instruction in tuned] == ["h058"]
-    for split in (TUNED, HELDOUT):
+    assert len({e.instruction for e in HELDOUT2}) == len(HELDOUT2)
+    # x020 ("Go home.") repeats an instruction of instructions.yaml; not scored either
+    seen = set(tuned) | {e.instruction for e in HELDOUT}
+    assert [e.id for e in HELDOUT2 if e.instruction in seen] == ["x020"]
+    assert {e.scene for e in HELDOUT2} >= {"tabletop", "sorting", "kitchen", "desk"}
+    for split in (TUNED, HELDOUT, HELDOUT2):
         assert {e.scene for e in split} >= {"tabletop", "sorting", "kitchen"}
         assert sum(1 for e in split if e.expected.startswith("!")) >= 5
 
