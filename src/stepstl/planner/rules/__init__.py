@@ -37,7 +37,9 @@ Scope: timing, distance-band and region phrases attach to the goal subtask of th
 place, not the pick), task-anchored. Avoid / clearance / speed phrases are global in a one-clause instruction, when
 introduced by "while" or marked "throughout" / "at all times", or when they stand as their own
 comma-separated segment at the start or end of the instruction; otherwise they attach to every
-subtask of their clause (a phrase standing between two clauses belongs to the one before it).
+subtask of their clause (a phrase standing between two clauses belongs to the one before it,
+unless it follows "then" / "and" / a comma and directly opens the next clause: "..., then within
+8 s put the blue cube ...", "... and slowly put ...").
 """
 
 from stepstl.planner.rules.planner import UNDERSTOOD, RuleBasedPlanner, draft, formalize

@@ -130,6 +130,8 @@ class ClauseParser(Reader):
             any(self.at(f"{w} {g}") for g in GRIPPER)
             or self.peek(1) in ("to", "toward", "towards", "above", "over")
             or (self.peek(1) is not None and q.is_number(self.peek(1)))
+            or (self.peek(1) in ("up", "down", "upwards", "downwards")
+                and q.is_number(self.peek(2) or "") and w in ("go", "move"))
         ):
             self.i += 1
             self.take(*GRIPPER)
@@ -379,6 +381,15 @@ class ClauseParser(Reader):
     def _gripper(self, start: int) -> Any:
         save = self.i
         self.take("to", "by")
+        up = self.take("upwards", "upward", "up", "downwards", "downward", "down")
+        if up is not None:  # "move the gripper up by 5 cm"
+            self.take("by")
+            d = self.distance()
+            if d is not None:
+                return Clause("move_to", "", start, relation=Relation(
+                    "shift", (), d, self.text(save, self.i), offset=(0.0, 0.0),
+                    lift=d if up.startswith("up") else -d))
+            self.i = save
         d = self.distance()
         if self.take("above", "over"):
             target = self.phrase()

@@ -233,6 +233,11 @@ def _spec_dict(text: str, st: State, globals_: list[dict[str, Any]]) -> dict[str
     }
 
 
+#: Words after which a constraint phrase that directly precedes a clause opens that clause.
+_BETWEEN = frozenset({"then", ",", "and", "next", "finally", "afterwards", "lastly", ";",
+                      "subsequently", "after that", "that"})
+
+
 def _scope(parser: Parser) -> list[Item]:
     """Attach each constraint marker to a clause or to the spec (module docstring, Scope)."""
     clauses = sorted(parser.clauses, key=lambda c: (c.start, c.end))
@@ -247,7 +252,15 @@ def _scope(parser: Parser) -> list[Item]:
         if not item.goal_only and (item.forced_global or single or leading or trailing):
             globals_.append(item)
             continue
-        if not owners:
+        k = j + 1 if j < len(parser.w) and parser.w[j] == "," else j
+        nxt = [c for c in clauses if c.start == k]
+        first = item.text.split()[0].lower() if item.text.split() else ""
+        if nxt and ((not owners and not leading and j > 0 and parser.w[j - 1] in _BETWEEN)
+                    or (owners and all(c.end == j for c in owners) and first in ("and", "then"))):
+            # "..., then within 8 s put the blue cube ...", "... and slowly put ...": the
+            # phrase opens the next clause
+            owners = nxt
+        elif not owners:
             if leading:
                 goal = [c for c in clauses if c.kind != "pick"] or clauses
                 span = (goal[0].start, goal[0].end)

@@ -262,7 +262,8 @@ class Reader:
         elif self.take("into", "inside of", "inside", "in"):
             kind = "in"
         elif self.take("next to", "beside", "alongside", "near", "close to", "by the side of",
-                       "by"):
+                       "at the edge of", "by the edge of", "on the edge of", "at the side of",
+                       "next to the edge of", "by"):
             kind = "next"
         elif self.take("between"):
             a = self.phrase()
@@ -298,6 +299,8 @@ class Reader:
         if ref is None:
             self.i = start
             return None
+        if kind == "next" and self.at("'s") and self.peek(1) in ("edge", "side", "rim"):
+            self.i += 2  # "next to the plate's edge"
         if d is None and self.at(",") and q.is_number(self.peek(1) or "") \
                 and self.peek(2) in q.LENGTH_UNITS and self.peek(3) == "away":
             self.i += 1  # "to your left of the mug, 5 cm away"
