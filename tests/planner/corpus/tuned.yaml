@@ -238,3 +238,5 @@
 - [t222, kitchen, "Move down 8 cm, then go home.", "move_to @0,17,20; home"]
 - [t223, tabletop, "Put the red cube next to the plate's edge.", "P red_cube plate -13.83,0"]
 - [t224, sorting, "Put the yellow cube at the edge of the blue plate.", "P yellow_cube blue_plate -12.83,0"]
+- [t225, tabletop, "If the tray is empty, put the blue cube in it; otherwise put it on the plate.", "P blue_cube tray"]
+- [t226, sorting, "If the red bowl is empty put the red cube in it. Otherwise, put it on the blue plate.", "P red_cube red_bowl"]

@@ -164,7 +164,7 @@ class Parser(ClauseParser):
                     body = [steps.pop()]
                 otherwise: list[Any] = []
                 save = self.i
-                self.take(",")
+                self.take(",", ";", ".")  # "...; otherwise ...", "... . Otherwise, ..."
                 if self.take("otherwise", "else", "or else"):
                     self.take(",")
                     otherwise = self.sequence(in_if=True)
