@@ -154,3 +154,28 @@ def test_a_swap_parks_on_a_free_spot_in_the_workspace(x1, y1, x2, y2):
         if e.name != "red_cube":
             assert math.dist((x, y), poses[e.name][:2]) >= e.geometry.radius + r + 0.02 - 1e-9
     assert math.dist((x, y), (x1, y1)) >= 2 * r + 0.02 - 1e-9
+
+
+@pytest.mark.parametrize("text, words", [
+    ("Move the red cube 5 cm up.", "5 cm up"),
+    ("Put the red cube 5 cm lower.", "5 cm lower"),
+])
+def test_a_vertical_move_of_an_object_is_refused_not_planned_in_place(text, words):
+    with pytest.raises(FormalizationError) as info:
+        plan(text)
+    assert words in info.value.unmapped
+
+
+def test_pass_over_an_entity_is_not_a_hand_over():
+    with pytest.raises(FormalizationError):
+        plan("Pass the red cube over the stove.")
+
+
+@pytest.mark.parametrize("text", [
+    "Put the red cube on the plate, then within 8 s put the blue cube in the tray.",
+    "Put the red cube on the plate and then, within 8 s, put the blue cube in the tray.",
+])
+def test_a_time_phrase_that_opens_the_next_clause_belongs_to_it(text):
+    spec = plan(text)
+    assert [c.kind for c in spec.subtasks[1].constraints] == []
+    assert [c.kind for c in spec.subtasks[3].constraints] == ["deadline"]

@@ -240,3 +240,5 @@
 - [t224, sorting, "Put the yellow cube at the edge of the blue plate.", "P yellow_cube blue_plate -12.83,0"]
 - [t225, tabletop, "If the tray is empty, put the blue cube in it; otherwise put it on the plate.", "P blue_cube tray"]
 - [t226, sorting, "If the red bowl is empty put the red cube in it. Otherwise, put it on the blue plate.", "P red_cube red_bowl"]
+- [t227, tabletop, "Move the red cube 5 cm up.", "!unmapped:5 cm up"]
+- [t228, sorting, "Push the blue cube 3 cm down.", "!unmapped:3 cm down"]

@@ -339,8 +339,11 @@ class ClauseParser(Reader):
         self.i += 1
         to_me = self.take("me over", "over to me", "me", "us", "over") is not None
         objs = self.phrases(bare_colors=True)
-        if objs and self.take("over to me", "over to us", "to me", "to us", "over",
+        if objs and self.take("over to me", "over to us", "to me", "to us",
                               "to the user", "to the person", "to the human") is not None:
+            to_me = True
+        elif objs and self.at("over") and (self.peek(1) is None or self.peek(1) in BOUNDARY):
+            self.i += 1  # "hand the cube over" (not "pass the cube over the stove")
             to_me = True
         if not objs or not to_me:
             self.i = save

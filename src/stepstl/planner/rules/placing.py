@@ -184,6 +184,12 @@ class Placer:
         """ "move the cube 5 cm to the right": a target relative to where the object is now,
         written as an offset from the nearest entity that stays put (a place needs a
         reference other than the object itself)."""
+        if rel.lift:
+            raise FormalizationError(
+                f"cannot map '{rel.text}' for {entity_words(obj)}: an object is put down on "
+                "something, not left in the air; to raise it on the way say 'lift it at least "
+                "5 cm', to move only the gripper say 'move the gripper 5 cm up'",
+                instruction=self.request.instruction, unmapped=(rel.text,))
         here = st.poses[obj]
         x, y = here[0] + rel.offset[0], here[1] + rel.offset[1]
         still = [e for e in self.scene.entities if e.name != obj and e.role is not

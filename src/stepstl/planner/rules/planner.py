@@ -28,8 +28,9 @@ log = logging.getLogger(__name__)
 UNDERSTOOD = (
     "verbs: put, place, move, bring, set, drop, lay, carry, take, get, leave, stand, lower, "
     "shift, transfer, relocate, deposit, pick up, grab, grasp, lift, stack, push, slide, hover, "
-    "keep/hold X above Y then release it, wait, go home, go to, move the gripper to, sort, build "
-    "a tower, hold it there; subject first: 'the cube should end up in the tray', 'I'd like "
+    "keep/hold X above Y then release it, wait, go home, go to, move the gripper to, move the "
+    "gripper N cm up/down/left/forward, hand me / hand over X, swap A and B, arrange X in a row, "
+    "sort, build a tower, hold it there; subject first: 'the cube should end up in the tray', 'I'd like "
     "the cube moved to the tray'; relations: left of, right of, in front of, behind, closer to "
     "you than, further away than, to the robot's left of, on the far/near side of, the mug's "
     "far side, N cm left and M cm behind, above, on, onto, in, into, next to, beside, between "
@@ -38,7 +39,7 @@ UNDERSTOOD = (
     "avoid, stay away from, keep clear of, don't touch, with a N cm margin, keeping N cm above, "
     "with N cm clearance, slowly, at most N cm/s, never higher than N cm, lift it at least N cm, "
     "no closer than N cm to X, no farther than N cm from X, with x between A and B m, within A "
-    "to B s, within / by / before N s, no sooner than / not before / after N s, for N s; logic: "
+    "to B s, at t=N, within / by / before N s, no sooner than / not before / after N s, for N s; logic: "
     "and, then, or, whichever is closer, one by one (largest first), once ..., before doing "
     "..., if ... otherwise / else ..., unless"
 )
