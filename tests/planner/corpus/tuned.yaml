@@ -242,3 +242,8 @@
 - [t226, sorting, "If the red bowl is empty put the red cube in it. Otherwise, put it on the blue plate.", "P red_cube red_bowl"]
 - [t227, tabletop, "Move the red cube 5 cm up.", "!unmapped:5 cm up"]
 - [t228, sorting, "Push the blue cube 3 cm down.", "!unmapped:3 cm down"]
+- [t229, tabletop, "Put the red cube in the tray by t=5.", "P red_cube tray {deadline 5}"]
+- [t230, sorting, "Put the green cube in the green bowl between t=2 and t=6.", "P green_cube green_bowl {window 2 6}"]
+- [t231, kitchen, "Put the red box on the cutting board after t=3.", "P red_box cutting_board {after 3}"]
+- [t232, tabletop, "Line the cubes up.", "P green_cube red_cube 8.66,0; P blue_cube green_cube 8.66,0"]
+- [t233, tabletop, "Place the red cube at 10 cm to the left of the mug.", "P red_cube pink_mug -10,0"]

@@ -372,6 +372,8 @@ class ClauseParser(Reader):
         self.i += 1
         up = self.take("up", "out") is not None
         objs = self.phrases(bare_colors=True)
+        if self.w[start] == "line" and not up:
+            up = self.take("up") is not None  # "line the cubes up"
         got = self.take("in a row", "in a line", "in a straight line", "into a row",
                         "into a line", "side by side", "in one row", "in a single row",
                         "next to each other", "beside each other")

@@ -317,16 +317,13 @@ class Extractor:
 
         def at(m, starts, text):
             g = m.groupdict()
-            v = float(g["t1"] or g["t2"])
-            u = g["u1"] or g["u2"] or "s"
-            t = q.duration(v, u)
+            t = q.duration(float(g["t"]), g["u"])
             return Item("time_window", {"start": max(t - AT_TOLERANCE, 0.0),
                                         "end": t + AT_TOLERANCE}, (), text)
 
-        self.consume(  # "at t=3", "at 4 seconds", "at the 5 s mark": a completion at a time
-            rf"(?:exactly |precisely |right )?at (?:exactly |precisely )?(?:t = (?P<t1>{_NUM})"
-            rf"(?: (?P<u1>{_TU}))?|(?:the )?(?P<t2>{_NUM}) (?P<u2>{_TU})(?: mark)?)"
-            rf"(?: {_ANCHOR})?", at)
+        self.consume(  # "at t=3" (tokens: "at 3 s"), "at 4 seconds", "at the 5 s mark"
+            rf"(?:exactly |precisely |right )?at (?:exactly |precisely )?(?:the )?(?P<t>{_NUM}) "
+            rf"(?P<u>{_TU})(?: mark)?(?: {_ANCHOR})?", at)
         self.consume(  # "by the 7 second mark"
             rf"(?:by|before|no later than) the (?P<t>{_NUM} (?:{_TU})) mark",
             timed("deadline", "by"))

@@ -229,7 +229,11 @@ class Reader:
 
     def relation(self, *, gripper: bool = False) -> Relation | None:
         start = self.i
+        if self.at("at") and q.is_number(self.peek(1) or ""):
+            self.i += 1  # "at 10 cm to the left of the mug"
         d = self.distance()
+        if d is None:
+            self.i = start
         kind = None
         self.take("just", "directly")
         if d is None:

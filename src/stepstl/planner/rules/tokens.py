@@ -92,7 +92,29 @@ def tokenize(text: str) -> list[Tok]:
                 continue
         merged.append(out[i])
         i += 1
-    return merged
+    return _time_points(merged)
+
+
+def _time_points(toks: list[Tok]) -> list[Tok]:
+    """ "t=3" / "t = 3 s" -> "3 s": a time written as a point on the task's clock reads as
+    seconds wherever a time can stand ("at t=3", "by t=5", "between t=2 and t=6")."""
+    words = [t.word for t in toks]
+    if "=" not in words:
+        return toks
+    out: list[Tok] = []
+    i = 0
+    while i < len(toks):
+        if (words[i] == "t" and i + 2 < len(toks) and words[i + 1] == "="
+                and q.is_number(words[i + 2])):
+            num = toks[i + 2]
+            out.append(Tok(num.word, toks[i].start, num.end))
+            if not (i + 3 < len(toks) and words[i + 3] in q.TIME_UNITS):
+                out.append(Tok("s", num.end, num.end))
+            i += 3
+            continue
+        out.append(toks[i])
+        i += 1
+    return out
 
 
 _NUMBERISH = frozenset(q.NUMBER_WORDS) | {"a", "an"}
