@@ -247,3 +247,4 @@
 - [t231, kitchen, "Put the red box on the cutting board after t=3.", "P red_box cutting_board {after 3}"]
 - [t232, tabletop, "Line the cubes up.", "P green_cube red_cube 8.66,0; P blue_cube green_cube 8.66,0"]
 - [t233, tabletop, "Place the red cube at 10 cm to the left of the mug.", "P red_cube pink_mug -10,0"]
+- [t234, kitchen, "Put the blue box in the white bowl, taking no more than 6 s.", "P blue_box white_bowl {deadline 6}"]

@@ -332,7 +332,8 @@ class Extractor:
             rf"|not until|only after|after|at the earliest at|at the earliest after|at least)"
             rf" (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("not_before", "after"))
         self.consume(
-            rf"(?:within the first|during the first|in the first|within|in under|in less than"
+            rf"(?:(?:taking|take|using|in) (?:no more than|at most|less than|under|not more than)"
+            rf"|within the first|during the first|in the first|within|in under|in less than"
             rf"|in at most|in no more than|in fewer than|before the first"
             rf"|no later than|not later than|at the latest by|at the latest at|by|before"
             rf"|at most|under|in) (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("deadline", "by"))
