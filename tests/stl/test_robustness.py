@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 import stepstl.stl.robustness as rob
 from stepstl.errors import TraceError, UnknownSignalError
 from stepstl.stl import horizon, parse
-from stepstl.stl.ast import Not
+from stepstl.stl.ast import Always, Not, Predicate
 from stepstl.stl.robustness import robustness, robustness_signal, satisfies
 from tests.stl import naive
 from tests.stl.strategies import formulas, traces
@@ -225,6 +225,44 @@ def test_plan_equals_the_signal_on_both_backends(use_numpy, phi, trace, data):
     else:
         assert got == expected
         assert p.numpy_backend == use_numpy
+
+
+@given(phi=formulas(bounded=True), trace=traces(min_len=50, max_len=90), data=st.data())
+def test_generated_plan_equals_the_signal_where_windows_fit(phi, trace, data):
+    """The NumPy backend's generated straight-line function (windows inside the trace) and its
+    closures (windows cut at the end) against the whole signal, bit for bit."""
+    from stepstl.stl.ast import horizon
+    from stepstl.stl.plan import Plan
+
+    p = Plan(phi, numpy_backend=True)
+    if not phi.signals():
+        return
+    assert hasattr(p._at, "source")  # the generated function
+    n, h = len(trace["x"]), int(horizon(phi))
+    t = data.draw(st.integers(0, max(0, n - 1 - h)) if h < n else st.integers(0, n - 1))
+    expected = robustness_signal(phi, trace)
+    assert p.at(trace, t) == expected[t]
+    assert p.at(trace, n - 1) == expected[n - 1]  # cut window: the closures
+
+
+def test_plan_reads_non_contiguous_and_oddly_named_signals():
+    from stepstl.stl.plan import Plan
+
+    rng = np.random.default_rng(3)
+    base = rng.standard_normal(400)
+    strided = {"x": base[::2], "y": base[1::2][::-1]}
+    for text in ("G[0,10](x > 0)", "G[0,30]((x > -1) -> F[0,8](y > 0))",
+                 "(x > 0) U[0,12] (y > 0.5)"):
+        phi = parse(text)
+        expected = robustness_signal(phi, {k: v.copy() for k, v in strided.items()})
+        for use_numpy in (True, False):
+            p = Plan(phi, numpy_backend=use_numpy)
+            for t in (0, 17, 199):
+                assert p.at(strided, t) == expected[t]
+    odd = Always(Predicate((("speed of arm", 1.0),), ">", 0.5), 0, 20)
+    trace = {"speed of arm": rng.standard_normal(60)}
+    p = Plan(odd, numpy_backend=True)
+    assert p.at(trace, 3) == robustness_signal(odd, trace)[3]
 
 
 def test_plan_leaves_non_plain_inputs_to_the_general_path():

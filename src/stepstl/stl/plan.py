@@ -28,6 +28,7 @@ validating path.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -472,6 +473,8 @@ class Plan:
             name, k, b = aff
             self._whole = ((max if node.is_max == (k > 0) else min), k, b)
         self._at = self._compile_at()
+        if self.numpy_backend:
+            self._at = _generate(node, self.names, self.horizon + 1, self._at)
 
     def at(self, trace: Any, t: Any) -> float | None:
         """rho(phi, trace, t), or None when the inputs are not plain (take the general path)."""
@@ -480,91 +483,252 @@ class Plan:
     def _compile_at(self) -> Callable[[Any, Any], float | None]:
         root, width, names = self._root, self.horizon + 1, self.names
         as_list = not self.numpy_backend
-        ndarray, f64, add = _NDARRAY, _F64, np.add.reduce
-
-        def window_of(arr: Any, t: int) -> Any:
-            window = arr[t : t + width]
-            if as_list:
-                window = window.tolist()
-                total = sum(window)
-            else:
-                total = add(window)
-            if total - total != 0.0 and not _all_finite(window):
-                return None  # the general path names the bad sample
-            return window
+        ndarray, f64 = _NDARRAY, _F64
 
         if len(names) == 1 and as_list and self._whole is not None:
             # the root is F or G over one signal's predicate, covering the whole window:
-            # reduce the window's floats, then map (the common monitor-style formula)
+            # reduce the window's floats, then map (the common monitor-style formula). A full
+            # window of a contiguous array is read in one call (struct), a cut one by slicing.
             (name,) = names
             red, k, b = self._whole
-
-            def at_whole(trace: Any, t: Any) -> float | None:
-                if type(trace) is not dict or type(t) is not int:
-                    return None
-                arr = trace.get(name)
-                if type(arr) is not ndarray or arr.dtype is not f64 or arr.ndim != 1:
-                    return None
-                if not 0 <= t < arr.shape[0]:
-                    return None
-                window = arr[t : t + width].tolist()
-                total = sum(window)
-                if total - total != 0.0 and not _all_finite(window):
-                    return None
-                v = red(window)
-                if k != 1.0:
-                    v = v * k
-                return v - b if b != 0.0 else v
-
+            lines = [
+                "def at_whole(trace, t):",
+                "    if type(trace) is not dict or type(t) is not int:",
+                "        return None",
+                "    arr = trace.get(name)",
+                "    if type(arr) is not ndarray or arr.dtype is not f64 or arr.ndim != 1:",
+                "        return None",
+                "    if not 0 <= t < len(arr):",
+                "        return None",
+                "    try:",
+                "        window = unpack(arr, t << 3)  # a non-contiguous array refuses its buffer",
+                "    except (ValueError, BufferError, struct_error):",
+                "        window = arr[t : t + width].tolist()",
+                "    total = sum(window)",
+                "    if total - total != 0.0 and not all_finite(window):",
+                "        return None  # the general path names the bad sample",
+                "    return " + ("red(window)" if k == 1.0 else "red(window) * k")
+                + (" - b" if b != 0.0 else ""),
+            ]
+            namespace = dict(name=name, ndarray=ndarray, f64=f64, width=width, red=red, k=k, b=b,
+                             unpack=struct.Struct(f"={width}d").unpack_from,
+                             struct_error=struct.error, all_finite=_all_finite)
+            exec(compile("\n".join(lines), "<stepstl plan>", "exec"), namespace)  # noqa: S102
+            at_whole = namespace["at_whole"]
+            at_whole.source = "\n".join(lines)
             return at_whole
 
-        if len(names) == 1:
-            (name,) = names
-
-            def at1(trace: Any, t: Any) -> float | None:
-                if type(trace) is not dict or type(t) is not int:
-                    return None
-                arr = trace.get(name)
-                if type(arr) is not ndarray or arr.dtype is not f64 or arr.ndim != 1:
-                    return None
-                n = arr.shape[0]
-                if not 0 <= t < n:
-                    return None
-                window = window_of(arr, t)
-                if window is None:
-                    return None
-                return root({name: window}, min(n - t, width))
-
-            return at1
-
-        def at(trace: Any, t: Any) -> float | None:
+        def windows(trace: Any, t: Any) -> tuple[dict | None, int]:
+            """The plain windows of every signal, checked finite, and the samples they hold;
+            (None, 0) when the inputs are not plain or not finite (the general path)."""
             if type(trace) is not dict or type(t) is not int:
-                return None
+                return None, 0
             n = -1
             cols = {}
             for name in names:
                 arr = trace.get(name)
                 if type(arr) is not ndarray or arr.dtype is not f64 or arr.ndim != 1:
-                    return None
+                    return None, 0
                 if n < 0:
                     n = arr.shape[0]
                     if not 0 <= t < n:
-                        return None
+                        return None, 0
                 elif arr.shape[0] != n:
-                    return None
-                window = window_of(arr, t)
-                if window is None:
-                    return None
-                cols[name] = window
-            return root(cols, min(n - t, width))
+                    return None, 0
+                cols[name] = arr[t : t + width].tolist() if as_list else arr[t : t + width]
+            return cols, min(n - t, width)
 
-        return at
+        if as_list:
+            def at_list(trace: Any, t: Any) -> float | None:
+                cols, m = windows(trace, t)
+                if cols is None:
+                    return None
+                for window in cols.values():
+                    total = sum(window)
+                    if total - total != 0.0 and not _all_finite(window):
+                        return None  # the general path names the bad sample
+                return root(cols, m)
+
+            return at_list
+
+        def at_numpy(trace: Any, t: Any) -> float | None:
+            cols, m = windows(trace, t)
+            if cols is None:
+                return None
+            # a . b is inf or NaN whenever a sample of a or b is (inf * 0 = NaN, and no sum
+            # brings an inf or NaN back); a finite overflow only costs the exact check
+            ws = list(cols.values())
+            for i in range(0, len(ws), 2):
+                a = ws[i]
+                total = a.dot(ws[i + 1] if i + 1 < len(ws) else a)
+                if total - total != 0.0 and not all(_all_finite(w) for w in ws[i : i + 2]):
+                    return None  # the general path names the bad sample
+            return root(cols, m)
+
+        return at_numpy
 
 
 def _all_finite(window: Any) -> bool:
     if isinstance(window, list):
         return all(math.isfinite(v) for v in window)
     return bool(np.isfinite(window).all())
+
+
+# --------------------------------------------------------------------------------------------
+# Generated code (NumPy backend, windows that fit in the trace)
+#
+# When every sample t .. t + horizon exists, every range is a constant and no window is cut, so
+# the plan becomes one straight-line Python function: a NumPy call per operation and nothing
+# else (no closure calls, no range arithmetic). It performs the same operations in the same
+# order as the closures above, so the values are the same bit for bit. Cut windows (t near the
+# end of the trace) take the closures.
+
+
+class _Emitter:
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.cols = {name: f"w{i}" for i, name in enumerate(names)}
+        self.lines: list[str] = []
+        self.consts: dict[str, Any] = {}
+        self.n = 0
+
+    def const(self, value: Any) -> str:
+        name = f"k{len(self.consts)}"
+        self.consts[name] = value
+        return name
+
+    def tmp(self, expr: str) -> str:
+        self.n += 1
+        name = f"v{self.n}"
+        self.lines.append(f"    {name} = {expr}")
+        return name
+
+    def pred(self, node: _Pred, s: int, f: int) -> str:
+        """Values of a predicate on steps s..f (relative to t), as an array variable."""
+        if len(node.terms) > 1:
+            return self.tmp(f"pred_values({self.const(node)}, cols, {s}, {f})")
+        (name, k), = node.terms
+        col, b = f"{self.cols[name]}[{s}:{f + 1}]", node.b
+        if k == 1.0:
+            return col if b == 0.0 else self.tmp(f"sub({col}, {self.const(b)})")
+        if k == -1.0:
+            return self.tmp(f"sub({self.const(-b)}, {col})" if b != 0.0 else f"neg({col})")
+        if b == 0.0:
+            return self.tmp(f"mul({col}, {self.const(k)})")
+        return self.tmp(f"sub(mul({col}, {self.const(k)}), {self.const(b)})")
+
+    def window(self, c: str, w: int, ufunc: str) -> str:
+        """Complete windows of w samples over array c (as _shrink_window)."""
+        if not c.isidentifier():
+            c = self.tmp(c)
+        span = 1
+        while 2 * span <= w:
+            c = self.tmp(f"{ufunc}({c}[:-{span}], {c}[{span}:])")
+            span *= 2
+        rest = w - span
+        if rest:
+            c = self.tmp(f"{ufunc}({c}[:-{rest}], {c}[{rest}:])")
+        return c
+
+    def affine(self, v: str, k: float, b: float) -> str:
+        if k != 1.0:
+            v = self.tmp(f"{v} * {self.const(k)}")
+        return self.tmp(f"{v} - {self.const(b)}") if b != 0.0 else v
+
+    def array(self, node: Any, s: int, f: int) -> str:
+        m = f - s + 1
+        match node:
+            case _Const(value):
+                return self.tmp(f"full({m}, {self.const(value)})")
+            case _Pred():
+                return self.pred(node, s, f)
+            case _Neg(arg):
+                return self.tmp(f"neg({self.array(arg, s, f)})")
+            case _Bool(is_min, args):
+                op = "mn" if is_min else "mx"
+                out = self.array(args[0], s, f)
+                for a in args[1:]:
+                    out = self.tmp(f"{op}({out}, {self.array(a, s, f)})")
+                return out
+            case _Win(is_max, arg, lo, hi):
+                w = hi - lo + 1
+                aff = _affine(arg)
+                if aff is not None:
+                    name, k, b = aff
+                    raw_max = is_max if k > 0 else not is_max
+                    col = f"{self.cols[name]}[{s + lo}:{f + hi + 1}]"
+                    raw = self.window(col, w, "mx" if raw_max else "mn")
+                    return self.affine(raw, k, b)
+                return self.window(self.array(arg, s + lo, f + hi), w, "mx" if is_max else "mn")
+            case _Until(left, right, lo, hi):
+                pl, pr = self.array(left, s, f + hi), self.array(right, s, f + hi)
+                return self.tmp(f"until({pl}, {pr}, {lo}, {hi})[:{m}]")
+        raise TypeError(node)
+
+    def scalar(self, node: Any, s: int) -> str:
+        match node:
+            case _Const(value):
+                return self.const(value)
+            case _Neg(arg):
+                return self.tmp(f"-{self.scalar(arg, s)}")
+            case _Bool(is_min, args):
+                kids = ", ".join(self.scalar(a, s) for a in args)
+                return self.tmp(f"{'min' if is_min else 'max'}([{kids}])")
+            case _Win(is_max, arg, lo, hi):
+                aff = _affine(arg)
+                if aff is not None:
+                    name, k, b = aff
+                    raw_max = is_max if k > 0 else not is_max
+                    col = f"{self.cols[name]}[{s + lo}:{s + hi + 1}]"
+                    v = self.tmp(f"float({'rmax' if raw_max else 'rmin'}({col}))")
+                    return self.affine(v, k, b)
+                child = self.array(arg, s + lo, s + hi)
+                return self.tmp(f"float({'rmax' if is_max else 'rmin'}({child}))")
+            case _Pred() | _Until():
+                return self.tmp(f"float({self.array(node, s, s)}[0])")
+        raise TypeError(node)
+
+
+def _generate(node: Any, names: tuple[str, ...], width: int,
+              cut: Callable[[Any, Any], float | None]) -> Callable[[Any, Any], float | None]:
+    """The plan as one generated function for windows that fit; ``cut`` serves the rest."""
+    em = _Emitter(names)
+    result = em.scalar(node, 0)
+    cols = list(em.cols.values())
+    head = ["def at(trace, t):",
+            "    if type(trace) is not dict or type(t) is not int:",
+            "        return None"]
+    for i, col in enumerate(cols):
+        head += [f"    a{i} = trace.get(names[{i}])",
+                 f"    if type(a{i}) is not ndarray or a{i}.dtype is not f64 or a{i}.ndim != 1:",
+                 "        return None"]
+    head += ["    n = len(a0)"]
+    if len(cols) > 1:
+        head += ["    if " + " or ".join(f"len(a{i}) != n" for i in range(1, len(cols))) + ":",
+                 "        return None"]
+    head += ["    if not 0 <= t or t + width > n:",
+             "        return cut(trace, t)"]
+    head += [f"    {col} = a{i}[t:t + width]" for i, col in enumerate(cols)]
+    # a . b is inf or NaN whenever a sample of a or b is (inf * 0 = NaN, and no sum brings an
+    # inf or NaN back); a finite overflow only costs the exact check
+    for i in range(0, len(cols), 2):
+        pair = cols[i : i + 2]
+        head += [f"    total = {pair[0]}.dot({pair[-1]})",
+                 "    if total - total != 0.0 and not ("
+                 + " and ".join(f"all_finite({c})" for c in pair) + "):",
+                 "        return None  # the general path names the bad sample"]
+    if "cols" in "\n".join(em.lines):
+        head += ["    cols = {" + ", ".join(f"names[{i}]: {c}" for i, c in enumerate(cols)) + "}"]
+    source = "\n".join(head + em.lines + [f"    return {result}", ""])
+    namespace: dict[str, Any] = dict(
+        em.consts, names=names, width=width, cut=cut, ndarray=_NDARRAY, f64=_F64,
+        all_finite=_all_finite, pred_values=_pred_array_values, until=_robustness().until,
+        mn=np.minimum, mx=np.maximum, rmin=np.minimum.reduce, rmax=np.maximum.reduce,
+        sub=np.subtract, mul=np.multiply, neg=np.negative, full=np.full,
+    )
+    exec(compile(source, "<stepstl plan>", "exec"), namespace)  # noqa: S102 -- our own source
+    fn = namespace["at"]
+    fn.source = source
+    return fn
 
 
 #: id(phi) -> (phi, plan, plan's evaluation function); holding phi keeps the id from reuse.
