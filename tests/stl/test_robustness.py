@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stepstl.stl.robustness as rob
@@ -289,3 +289,35 @@ def test_robustness_at_t_nan_from_finite_samples_is_refused():
         robustness_signal(phi, trace)
     with pytest.raises(TraceError, match="overflow"):
         robustness(phi, {k: list(v) for k, v in trace.items()}, 0)
+
+
+# --------------------------------------------------------------------------------------------
+# The direct path for F[0,b] / G[0,b] over one signal's predicate on long traces
+
+
+@settings(max_examples=12, deadline=None)
+@given(op=st.sampled_from(["F", "G"]), b=st.integers(0, 70), k=st.sampled_from([1.0, -1.0, 2.5, -0.5]),
+       c=st.sampled_from([0.0, 0.5, -1.25]), cmp=st.sampled_from([">", "<", ">=", "<="]),
+       extra=st.integers(0, 3000), seed=st.integers(0, 2**16))
+def test_direct_window_signal_equals_the_general_path(op, b, k, c, cmp, extra, seed):
+    n = rob._DIRECT_MIN + extra
+    x = np.round(np.random.default_rng(seed).standard_normal(n), 1)  # ties are common
+    phi = parse(f"{op}[0,{b}]({k}*x {cmp} {c})")
+    fast = rob._window_signal(phi, {"x": x})
+    assert fast is not None
+    saved, rob._DIRECT_MIN = rob._DIRECT_MIN, 10**12  # the general path
+    try:
+        general = robustness_signal(phi, {"x": x})
+    finally:
+        rob._DIRECT_MIN = saved
+    assert np.array_equal(fast, general)
+
+
+def test_direct_window_signal_names_a_non_finite_sample():
+    x = np.zeros(rob._DIRECT_MIN + 5)
+    for bad, where in ((np.inf, 7), (-np.inf, rob._CHUNK + 3), (np.nan, len(x) - 1)):
+        y = x.copy()
+        y[where] = bad
+        for text in ("G[0,10](x > 0)", "F[0,10](x > 0)"):
+            with pytest.raises(TraceError, match=f"at index {where}"):
+                robustness_signal(parse(text), {"x": y})

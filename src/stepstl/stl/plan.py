@@ -53,6 +53,8 @@ def _robustness():
 
 # Elements of list work below which the plain-Python backend is used (see _cost).
 _LIST_WORK = 400
+# Longest window whose finiteness is checked with a dot product (see _generate).
+_DOT_MAX = 4096
 
 
 # --------------------------------------------------------------------------------------------
@@ -710,9 +712,12 @@ def _generate(node: Any, names: tuple[str, ...], width: int,
     head += [f"    {col} = a{i}[t:t + width]" for i, col in enumerate(cols)]
     # a . b is inf or NaN whenever a sample of a or b is (inf * 0 = NaN, and no sum brings an
     # inf or NaN back); a finite overflow only costs the exact check
-    for i in range(0, len(cols), 2):
-        pair = cols[i : i + 2]
-        head += [f"    total = {pair[0]}.dot({pair[-1]})",
+    # (a BLAS dot only on short windows: OpenBLAS splits long ones over threads, which costs
+    # far more than it saves on a busy machine)
+    for i in range(0, len(cols), 2 if width <= _DOT_MAX else 1):
+        pair = cols[i : i + 2] if width <= _DOT_MAX else cols[i : i + 1]
+        check = f"{pair[0]}.dot({pair[-1]})" if width <= _DOT_MAX else f"add({pair[0]})"
+        head += [f"    total = {check}",
                  "    if total - total != 0.0 and not ("
                  + " and ".join(f"all_finite({c})" for c in pair) + "):",
                  "        return None  # the general path names the bad sample"]
@@ -723,7 +728,7 @@ def _generate(node: Any, names: tuple[str, ...], width: int,
         em.consts, names=names, width=width, cut=cut, ndarray=_NDARRAY, f64=_F64,
         all_finite=_all_finite, pred_values=_pred_array_values, until=_robustness().until,
         mn=np.minimum, mx=np.maximum, rmin=np.minimum.reduce, rmax=np.maximum.reduce,
-        sub=np.subtract, mul=np.multiply, neg=np.negative, full=np.full,
+        sub=np.subtract, mul=np.multiply, neg=np.negative, full=np.full, add=np.add.reduce,
     )
     exec(compile(source, "<stepstl plan>", "exec"), namespace)  # noqa: S102 -- our own source
     fn = namespace["at"]

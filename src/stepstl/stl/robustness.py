@@ -344,6 +344,9 @@ def robustness_signal(phi: Formula, trace: Any) -> np.ndarray:
         finite-trace convention.
     """
     phi = _check_formula(phi)
+    fast = _window_signal(phi, trace)
+    if fast is not None:
+        return fast
     signals, shape = as_signals(trace, sorted(phi.signals()))
     n = shape[-1]
     hrz = horizon(phi)
@@ -361,6 +364,68 @@ def robustness_signal(phi: Formula, trace: Any) -> np.ndarray:
         arena.reset()
         value = evaluate(phi, _atoms(part, shape[:-1] + (end - start,), arena), arena=arena)
         out[..., start:stop] = value[..., : stop - start]
+    return out
+
+
+# Samples from which F[0,b] / G[0,b] over a one-signal predicate takes the direct path below.
+_DIRECT_MIN = 4 * _CHUNK
+
+
+def _window_signal(phi: Formula, trace: Any) -> np.ndarray | None:
+    """``F[0,b]`` / ``G[0,b]`` over a one-signal predicate ``k*x - c`` on a long plain trace,
+    computed in the fewest passes: per cache-sized chunk, one sum (the finiteness check), the
+    doubling steps on the raw samples with the last one written straight into the result, and
+    the affine map in place (``max(k*x - c) = k*max(x) - c`` for k > 0, exact because rounding
+    is monotone; min and max swap for k < 0). None when the case or the input does not apply
+    (a non-finite sample included): the general path then computes it or names the error.
+    """
+    if not isinstance(phi, (Always, Eventually)) or phi.lo != 0 or math.isinf(phi.hi):
+        return None
+    pred = phi.arg
+    if not isinstance(pred, Predicate) or len(pred.terms) != 1 or type(trace) is not dict:
+        return None
+    (name, coef), = pred.terms
+    x = trace.get(name)
+    if (type(x) is not np.ndarray or x.dtype != np.float64 or x.ndim != 1
+            or x.shape[0] < _DIRECT_MIN):
+        return None
+    k, b = coef * pred.sign, pred.threshold * pred.sign
+    is_max = isinstance(phi, Eventually) == (k > 0)
+    ufunc = np.maximum if is_max else np.minimum
+    n, w = x.shape[0], int(phi.hi) + 1
+    out = np.empty(n)
+    chunk = max(_CHUNK, 4 * w)
+    bufs = (np.empty(chunk + w), np.empty(chunk + w))
+    add = np.add.reduce  # not a BLAS dot: OpenBLAS threads long ones, badly on a busy machine
+    start = 0
+    with np.errstate(over="ignore", invalid="ignore"):
+        while start < n:
+            stop = min(start + chunk, n)
+            end = min(stop + w - 1, n)
+            c = x[start:end]
+            total = add(c)  # inf or NaN when a sample is (or on overflow: then the mask)
+            if total - total != 0.0 and not np.isfinite(c).all():
+                return None
+            o = out[start:stop]
+            if end - start < stop - start + w - 1:  # the windows cut at the end of the trace
+                o[...] = sliding(c, 0, w - 1, ufunc)[: stop - start]
+            elif w == 1:
+                o[...] = c
+            else:
+                m, span, i = end - start, 1, 0
+                while True:
+                    step = span if 2 * span <= w else w - span
+                    if span + step == w:  # the last step: straight into the result
+                        ufunc(c[: m - step], c[step:m], out=o)
+                        break
+                    dst = bufs[i][: m - step]
+                    ufunc(c[: m - step], c[step:m], out=dst)
+                    c, m, span, i = dst, m - step, span + step, 1 - i
+            if k != 1.0:
+                np.multiply(o, k, out=o)
+            if b != 0.0:
+                np.subtract(o, b, out=o)
+            start = stop
     return out
 
 
