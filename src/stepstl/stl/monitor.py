@@ -176,7 +176,7 @@ class _Node:
     """
 
     __slots__ = ("kind", "kids", "a", "b", "s", "f", "hrz", "e", "blank", "nf", "fin", "value",
-                 "terms", "bias", "source", "idx", "val", "head", "cache", "key")
+                 "terms", "bias", "source", "idx", "val", "head", "cache", "key", "tc", "tk")
 
     def __init__(self, kind: int, kids: tuple = (), a: int = 0, b: int = 0) -> None:
         self.kind, self.kids, self.a, self.b = kind, kids, a, b
@@ -219,6 +219,7 @@ def _anchored(node: Any, s: int, f: int, out: list[_Node]) -> _Node:
         n.e = min(left.e, node.lo + right.e)
         n.blank = (min(left.blank[0], right.blank[0]), min(left.blank[1], right.blank[1]))
     n.nf = _nonfinal(n)
+    n.tc, n.tk = _tail(n)
     n.s, n.f = s, f
     n.key = len(out)
     out.append(n)
@@ -250,6 +251,55 @@ def _nonfinal(n: _Node) -> tuple[float | None, float | None]:
             elif len(same) == len(n.kids) and None not in same:
                 out[b] = (max if kind == _MAX else min)(same)
     return out[0], out[1]
+
+
+#: Tail offset of a node that has none (t + _NO_TAIL > j never holds).
+_NO_TAIL = -(1 << 62)
+
+
+def _tail(n: _Node) -> tuple[tuple[int, int], tuple[float, float]]:
+    """Per bound, ``(c, K)``: at sample j the bound of the node at step t is K whenever
+    t + c > j -- the steps whose value is already decided by unknown samples alone, e.g. the
+    upper bound of F[5,15] p is +inf as soon as p at t + 15 is unknown. ``c = _NO_TAIL`` when
+    there is no such constant. Exact under the substitution semantics (unknown atoms are -inf /
+    +inf), and c <= hrz, so a final value is never overridden."""
+    cs, ks = [_NO_TAIL, _NO_TAIL], [0.0, 0.0]
+    kind = n.kind
+    for b in (0, 1):
+        c, k = _NO_TAIL, 0.0
+        if kind == _LIT:
+            c, k = 0, n.blank[b]
+        elif kind == _NEG:
+            kid = n.kids[0]
+            c, k = kid.tc[1 - b], -kid.tk[1 - b]
+        elif kind == _WMAX or kind == _WMIN:
+            kid = n.kids[0]
+            absorbing = INF if kind == _WMAX else -INF
+            kc, kk = kid.tc[b], kid.tk[b]
+            if kc != _NO_TAIL:
+                # an absorbing operand value decides the window once its last step is in the
+                # tail; any other constant only once every step is
+                c, k = (n.b + kc, kk) if kk == absorbing else (n.a + kc, kk)
+        elif kind == _MIN or kind == _MAX:
+            absorbing = INF if kind == _MAX else -INF
+            tails = [(k_.tc[b], k_.tk[b]) for k_ in n.kids]
+            hits = [tc for tc, tk in tails if tc != _NO_TAIL and tk == absorbing]
+            if hits:  # one operand in its absorbing tail decides
+                c, k = max(hits), absorbing
+            elif all(tc != _NO_TAIL for tc, _ in tails):  # else all of them must be in theirs
+                red = max if kind == _MAX else min
+                c, k = min(tc for tc, _ in tails), red(tk for _, tk in tails)
+        else:  # until: -inf once the left operand at t is, or the right one over the window
+            left, right = n.kids
+            options = []
+            if left.tc[b] != _NO_TAIL and left.tk[b] == -INF:
+                options.append(left.tc[b])
+            if right.tc[b] != _NO_TAIL and right.tk[b] == -INF:
+                options.append(n.a + right.tc[b])
+            if options:
+                c, k = max(options), -INF
+        cs[b], ks[b] = c, k
+    return (cs[0], cs[1]), (ks[0], ks[1])
 
 
 def _suffix(n: _Node, start: int, is_max: bool) -> float:
@@ -366,6 +416,8 @@ class _Anchor:
             return n.fin[t - n.s]
         if t + n.e > j:
             return n.blank[hi]
+        if t + n.tc[hi] > j:
+            return n.tk[hi]
         nf = n.nf[hi]
         if nf is not None:
             return nf
@@ -382,6 +434,8 @@ class _Anchor:
                     v = k.fin[t - k.s]
                 elif t + k.e > j:
                     v = k.blank[hi]
+                elif t + k.tc[hi] > j:
+                    v = k.tk[hi]
                 else:
                     v = k.nf[hi]
                     if v is None:
@@ -397,6 +451,8 @@ class _Anchor:
                     v = k.fin[t - k.s]
                 elif t + k.e > j:
                     v = k.blank[hi]
+                elif t + k.tc[hi] > j:
+                    v = k.tk[hi]
                 else:
                     v = k.nf[hi]
                     if v is None:
@@ -421,6 +477,11 @@ class _Anchor:
                 v = _suffix(n, start, is_max)
                 out = max(out, v) if is_max else min(out, v)
             band = range(max(start, last_final + 1), min(end, first_blank - 1) + 1)
+            tail = j - kid.tc[hi] + 1  # the operand's steps from here on have the value kid.tk
+            if band and band.stop > tail:
+                v = kid.tk[hi]
+                out = max(out, v) if is_max else min(out, v)
+                band = range(band.start, max(band.start, tail))
             nf = kid.nf[hi]
             if nf is not None:  # the operand is the same constant all over its partial band
                 if band:
@@ -479,11 +540,26 @@ class _Anchor:
         if not partial:
             return best
         for tk in range(nxt, end + 1):
-            v = self._p(left, tk, hi)
+            # the trivial cases inline (as in _p): final, blank, constant while not final
+            if tk + left.hrz <= j:
+                v = left.fin[tk - left.s]
+            elif tk + left.e > j:
+                v = left.blank[hi]
+            else:
+                v = left.nf[hi]
+                if v is None:
+                    v = self._p(left, tk, hi)
             if v < run:
                 run = v
             if tk >= a:
-                w = self._p(right, tk, hi)
+                if tk + right.hrz <= j:
+                    w = right.fin[tk - right.s]
+                elif tk + right.e > j:
+                    w = right.blank[hi]
+                else:
+                    w = right.nf[hi]
+                    if w is None:
+                        w = self._p(right, tk, hi)
                 w = w if w < run else run
                 if w > best:
                     best = w
