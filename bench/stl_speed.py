@@ -127,11 +127,12 @@ def version(dist: str) -> str:
 
 @dataclass
 class Timing:
-    median: float  # seconds
+    median: float  # seconds, wall clock (perf_counter)
     min: float
     repeats: int
     extrapolated: bool = False
     note: str = ""
+    cpu_median: float | None = None  # seconds of this thread's CPU time (thread_time), same calls
 
 
 def measure(
@@ -179,29 +180,40 @@ def measure_interleaved(contenders: dict[str, Contender], warmup: int = 1) -> di
     Each contender is timed up to ``repeats`` times, and no more once its ``budget_s`` of timed
     work is spent (after at least one call).
     """
-    def once(c: Contender) -> float:
+    def once(c: Contender) -> tuple[float, float]:
         arg = c.setup() if c.setup is not None else None
         gc_was = gc.isenabled()
         gc.disable()
-        t0 = time.perf_counter()
+        c0, t0 = time.thread_time(), time.perf_counter()
         c.fn(arg) if c.setup is not None else c.fn()
-        dt = time.perf_counter() - t0
+        dt, dc = time.perf_counter() - t0, time.thread_time() - c0
         if gc_was:
             gc.enable()
-        return dt
+        return dt, dc
 
     for c in contenders.values():
         for _ in range(warmup):
             once(c)
     times: dict[str, list[float]] = {k: [] for k in contenders}
+    cpu: dict[str, list[float]] = {k: [] for k in contenders}
     while True:
         active = [k for k, c in contenders.items()
                   if len(times[k]) < c.repeats and not (times[k] and sum(times[k]) > c.budget_s)]
         if not active:
             break
         for k in active:
-            times[k].append(once(contenders[k]))
-    return {k: Timing(statistics.median(v), min(v), len(v)) for k, v in times.items()}
+            dt, dc = once(contenders[k])
+            times[k].append(dt)
+            cpu[k].append(dc)
+    return {k: Timing(statistics.median(v), min(v), len(v), cpu_median=statistics.median(cpu[k]))
+            for k, v in times.items()}
+
+
+def cpu_ratio(peer: Timing | None, ours: Timing | None) -> str:
+    """peer / ours on this thread's CPU time (what other processes' load does not inflate)."""
+    if peer is None or ours is None or not peer.cpu_median or not ours.cpu_median:
+        return "-"
+    return f"{peer.cpu_median / ours.cpu_median:.3g}x"
 
 
 def fmt_s(t: Timing | None, unit: str = "ms") -> str:
@@ -522,13 +534,17 @@ def bench_offline(cfg: Config, data: dict, rt: Rtamt | None, sr: Stlrom | None,
             c = {t: Timing(**v) for t, v in res["offline"][k][n].items()}
             rows.append([k, f"{n:.0e}", fmt_s(c["ours"]), fmt_s(c.get("numpy")),
                          (f"{c['ours'].median / c['numpy'].median:.2f}" if "numpy" in c else "-"),
+                         (f"{c['ours'].cpu_median / c['numpy'].cpu_median:.2f}"
+                          if "numpy" in c and c["numpy"].cpu_median else "-"),
                          fmt_s(c.get("stlrom")),
                          fmt_s(c.get("rtamt")), ratio(c.get("stlrom"), c["ours"]),
                          ratio(c.get("rtamt"), c["ours"])])
     print("ours: robustness_signal(phi, trace); numpy: np.minimum(x, y) on the same N (one pass, "
           "the floor); stlrom: eval_rob(0, N-1-H) repeated on one loaded monitor (add_sample "
-          "and get_monitor untimed); rtamt: evaluate(dataset) on its offline spec.\n")
+          "and get_monitor untimed); rtamt: evaluate(dataset) on its offline spec. 'CPU time': the "
+          "ratio on this thread's CPU time (time.thread_time) in the same calls.\n")
     print(md_table(["formula", "N", "ours ms", "numpy pass ms", "ours / numpy pass",
+                    "same, CPU time",
                     "stlrom ms", "rtamt ms", "vs stlrom", "vs rtamt"], rows))
     big, prev = cfg.sizes[-1], cfg.sizes[-2]
     rows = []
@@ -585,7 +601,8 @@ def bench_t0(cfg: Config, data: dict, rt: Rtamt | None, sr: Stlrom | None, res: 
           "monitor of a driver loaded with the whole trace, and separately its first call on a "
           "fresh get_monitor() (the old column); rtamt: evaluate() on the H + 1 samples (its "
           "offline monitor only computes whole signals). Each cell: median of interleaved "
-          "rounds of calls.\n")
+          "rounds of calls; 'CPU time' is the same ratio on this thread's CPU time "
+          "(time.thread_time), which load from other processes does not inflate.\n")
     tr = data[n]
     phis = {k: parse(v) for k, v in FORMULAS.items()}
     drv = sr.driver({f"phi_{k}": to_stlrom(p) for k, p in phis.items()}, tr["x"], tr["y"]) if sr else None
@@ -608,7 +625,8 @@ def bench_t0(cfg: Config, data: dict, rt: Rtamt | None, sr: Stlrom | None, res: 
             mon = sr.monitor(drv, f"phi_{k}")
             values["stlrom"] = mon.eval_rob(0.0)
             contenders["stlrom"] = Contender(batch(lambda mon=mon: mon.eval_rob(0.0)), 25)
-        cell = {key: Timing(t.median / inner, t.min / inner, t.repeats * inner)
+        cell = {key: Timing(t.median / inner, t.min / inner, t.repeats * inner,
+                            cpu_median=t.cpu_median / inner)
                 for key, t in measure_interleaved(contenders).items()}
         if drv is not None:
             cell["stlrom_first"] = measure(lambda m: m.eval_rob(0.0), max(cfg.reps_peer, 20),
@@ -622,13 +640,14 @@ def bench_t0(cfg: Config, data: dict, rt: Rtamt | None, sr: Stlrom | None, res: 
         agree = {t: bool(close(v, values["ours"], 1e-9)) for t, v in values.items()}
         rows.append([k, h + 1, fmt_s(cell["ours"], "us"), fmt_s(cell.get("stlrom"), "us"),
                      ratio(cell.get("stlrom"), cell["ours"]),
+                     cpu_ratio(cell.get("stlrom"), cell["ours"]),
                      fmt_s(cell.get("stlrom_first"), "us"),
                      ratio(cell.get("stlrom_first"), cell["ours"]),
                      fmt_s(cell.get("rtamt"), "us"), ratio(cell.get("rtamt"), cell["ours"]),
                      f"{values['ours']:.4f}",
                      ", ".join(f"{t} {'=' if ok else '!='}" for t, ok in agree.items() if t != "ours")])
     print(md_table(["formula", "samples read", "ours us", "stlrom loaded us", "vs stlrom loaded",
-                    "stlrom first call us", "vs stlrom first", "rtamt us", "vs rtamt", "rho(0)",
+                    "same, CPU time", "stlrom first call us", "vs stlrom first", "rtamt us", "vs rtamt", "rho(0)",
                     "peers' value vs ours"], rows))
 
 
@@ -853,11 +872,13 @@ def bench_smooth(cfg: Config, res: dict) -> None:
             t = cells["default"]
             res["smooth"][f"ours/{method}/{dtype}"] = asdict(t)
             res["smooth"][f"ours-2threads/{method}/{dtype}"] = asdict(cells["2 threads"])
+            cpu_ms = f"{t.cpu_median * 1e3:.3g}" if t.cpu_median and THREADS_DEFAULT == 1 else "-"
             rows.append([f"ours ({method}), default: {THREADS_DEFAULT} thread",
-                         str(dtype).replace("torch.", ""), fmt_s(t), f"{t.min * 1e3:.3g}", "-"])
+                         str(dtype).replace("torch.", ""), fmt_s(t), f"{t.min * 1e3:.3g}", cpu_ms,
+                         "-"])
             t2 = cells["2 threads"]
             rows.append([f"ours ({method}), threads=2", str(dtype).replace("torch.", ""),
-                         fmt_s(t2), f"{t2.min * 1e3:.3g}",
+                         fmt_s(t2), f"{t2.min * 1e3:.3g}", "-",
                          f"2 threads / default: {t2.median / t.median:.2f}"])
     jax, stljax = optional("jax"), optional("stljax.formula")
     if jax is not None and stljax is not None:
@@ -874,13 +895,16 @@ def bench_smooth(cfg: Config, res: dict) -> None:
             res["smooth"][f"stljax/{method}/float32"] = asdict(t)
             ours = Timing(**res["smooth"][f"ours/{method}/torch.float32"])
             rows.append([f"stljax ({method}, jit)", "float32", fmt_s(t), f"{t.min * 1e3:.3g}",
-                         ratio(t, ours)])
+                         "-", ratio(t, ours)])
         # Value check: stljax exact (approx_method="true") against ours, at t = 0.
         exact = jax.vmap(lambda one: formula.robustness(one))(sig)
         ours_exact = robustness(phi, {"x": xn.astype(np.float32).astype(float),
                                       "y": yn.astype(np.float32).astype(float)}, 0)
         res["smooth"]["stljax_exact_vs_ours"] = mismatch(np.asarray(exact, float), ours_exact, 1e-6)
-    print(md_table(["implementation", "dtype", "fwd+bwd ms", "min ms",
+    print("CPU ms: the calling thread's CPU time (time.thread_time), median of the same calls; "
+          "with one torch thread that is all of the work, and load from other processes does "
+          "not inflate it.\n")
+    print(md_table(["implementation", "dtype", "fwd+bwd ms", "min ms", "CPU ms",
                     "stljax / ours (same method)"], rows))
     if "stljax_exact_vs_ours" in res["smooth"]:
         print(f"\nstljax exact robustness at t = 0 against ours (float32 inputs): "
@@ -1031,6 +1055,10 @@ def summary(cfg: Config, res: dict) -> None:
             r = tm["stlrom"]["median"] / tm["ours"]["median"]
             rows.append([f"t=0 {k} >= {TARGET_T0_VS_STLROM:g}x stlrom loaded eval_rob",
                          f"{r:.2f}x", "PASS" if r >= TARGET_T0_VS_STLROM else "FAIL"])
+            if tm["stlrom"].get("cpu_median") and tm["ours"].get("cpu_median"):
+                r = tm["stlrom"]["cpu_median"] / tm["ours"]["cpu_median"]
+                rows.append([f"  same, CPU time", f"{r:.2f}x",
+                             "PASS" if r >= TARGET_T0_VS_STLROM else "FAIL"])
     for k, c in res.get("online", {}).items():
         for key, what in (("verdict", "first H+1 steps"), ("verdict_long", "1e4 steps")):
             if key in c:
@@ -1043,6 +1071,10 @@ def summary(cfg: Config, res: dict) -> None:
             r = c["ours"]["median"] / c["numpy"]["median"]
             rows.append([f"offline {k} N={big:.0e} within {TARGET_VS_NUMPY_PASS:g}x one np.minimum",
                          f"{r:.2f}x", "PASS" if r <= TARGET_VS_NUMPY_PASS else "FAIL"])
+            if c["ours"].get("cpu_median") and c["numpy"].get("cpu_median"):
+                r = c["ours"]["cpu_median"] / c["numpy"]["cpu_median"]
+                rows.append(["  same, CPU time", f"{r:.2f}x",
+                             "PASS" if r <= TARGET_VS_NUMPY_PASS else "FAIL"])
     sm = res.get("smooth", {})
     for key in ("ours/softmax/torch.float32", "ours/logsumexp/torch.float32",
                 "ours/softmax/torch.float64", "ours/logsumexp/torch.float64"):
@@ -1050,6 +1082,10 @@ def summary(cfg: Config, res: dict) -> None:
             v = sm[key]["median"] * 1e3
             rows.append([f"smooth F3 fwd+bwd {key[5:]} < {TARGET_SMOOTH_MS:g} ms", f"{v:.1f} ms",
                          "PASS" if v < TARGET_SMOOTH_MS else "FAIL"])
+            if sm[key].get("cpu_median") and THREADS_DEFAULT == 1:
+                v = sm[key]["cpu_median"] * 1e3
+                rows.append(["  same, CPU time", f"{v:.1f} ms",
+                             "PASS" if v < TARGET_SMOOTH_MS else "FAIL"])
     print(md_table(["target", "measured", "result"], rows))
     res["targets"] = rows
 

@@ -147,7 +147,10 @@ def _cost(node: Any, s: int, f: int) -> int:
             inner = 0 if _affine(arg) else _cost(arg, s + lo, f + hi)
             return r * (hi - lo + 1) + inner
         case _Until(left, right, lo, hi):
-            return (r * (hi + 1) * 3 + _cost(left, s, f + hi) + _cost(right, s, f + hi))
+            # at one step the NumPy backend needs three calls (running min, min, max) while
+            # the list backend loops in Python, about 5x the cost of a min per element
+            per = 16 if r == 1 else 3
+            return (r * (hi + 1) * per + _cost(left, s, f + hi) + _cost(right, s, f + hi))
     raise TypeError(node)
 
 
@@ -685,7 +688,15 @@ class _Emitter:
                     return self.affine(v, k, b)
                 child = self.array(arg, s + lo, s + hi)
                 return self.tmp(f"float({'rmax' if is_max else 'rmin'}({child}))")
-            case _Pred() | _Until():
+            case _Until(left, right, lo, hi):
+                # max over t' in [s+lo, s+hi] of min(right(t'), min left[s..t']): the running
+                # minimum of the left operand, one min against the right one, one max
+                pl, pr = self.array(left, s, s + hi), self.array(right, s, s + hi)
+                run = self.tmp(f"acc_min({pl})")
+                if lo:
+                    pr, run = self.tmp(f"{pr}[{lo}:]"), self.tmp(f"{run}[{lo}:]")
+                return self.tmp(f"float(rmax(mn({pr}, {run})))")
+            case _Pred():
                 return self.tmp(f"float({self.array(node, s, s)}[0])")
         raise TypeError(node)
 
@@ -728,6 +739,7 @@ def _generate(node: Any, names: tuple[str, ...], width: int,
         em.consts, names=names, width=width, cut=cut, ndarray=_NDARRAY, f64=_F64,
         all_finite=_all_finite, pred_values=_pred_array_values, until=_robustness().until,
         mn=np.minimum, mx=np.maximum, rmin=np.minimum.reduce, rmax=np.maximum.reduce,
+        acc_min=np.minimum.accumulate,
         sub=np.subtract, mul=np.multiply, neg=np.negative, full=np.full, add=np.add.reduce,
     )
     exec(compile(source, "<stepstl plan>", "exec"), namespace)  # noqa: S102 -- our own source
