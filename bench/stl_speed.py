@@ -1082,7 +1082,7 @@ def summary(cfg: Config, res: dict) -> None:
             v = sm[key]["median"] * 1e3
             rows.append([f"smooth F3 fwd+bwd {key[5:]} < {TARGET_SMOOTH_MS:g} ms", f"{v:.1f} ms",
                          "PASS" if v < TARGET_SMOOTH_MS else "FAIL"])
-            if sm[key].get("cpu_median") and THREADS_DEFAULT == 1:
+            if sm[key].get("cpu_median") and sm.get("torch_threads_default") == 1:
                 v = sm[key]["cpu_median"] * 1e3
                 rows.append(["  same, CPU time", f"{v:.1f} ms",
                              "PASS" if v < TARGET_SMOOTH_MS else "FAIL"])

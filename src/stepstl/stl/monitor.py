@@ -31,9 +31,10 @@ its value is the all-unknown one) and partial in between. Each node takes its on
 value per sample (windows through an amortized O(1) monotone list, until through a resumable
 running minimum); the bounds then come from a walk from the root that stops at final values,
 at blank ones, at values that are one constant whenever a node is not final (e.g. ``F`` over a
-predicate is +inf in the upper bound until its window is seen), and at alpha-beta cuts (a
-subformula under a min is only refined while it can lower it). Once the bounds are equal, they
-stay. Memory: O(horizon) per subformula; horizons above ``max_horizon`` (default
+predicate is +inf in the upper bound until its window is seen), at static tails (steps where
+unknown samples alone decide a bound, e.g. the upper bound of ``F[5,15] p`` at t once ``p`` at
+t + 15 is unknown: see ``_tail``), and at alpha-beta cuts (a subformula under a min is only
+refined while it can lower it). Once the bounds are equal, they stay. Memory: O(horizon) per subformula; horizons above ``max_horizon`` (default
 :data:`MAX_HORIZON` steps) are refused with a :class:`~stepstl.errors.MonitorError`.
 
 Samples are mappings from signal name to a real number (``int``, ``float``, ``bool``, NumPy

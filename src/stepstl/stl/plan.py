@@ -12,7 +12,14 @@ Two backends, chosen per formula from the amount of work:
 * plain Python floats and lists, for small windows, where NumPy's per-call overhead would
   dominate (``G[0,10](x > 0)`` at t is ``min`` of 11 floats);
 * NumPy arrays over the ranges otherwise; windows that fit entirely are reduced by doubling
-  on shrinking arrays (``O(R log w)`` for ``R`` steps of width ``w``).
+  on shrinking arrays (``O(R log w)`` for ``R`` steps of width ``w``). Where every sample
+  ``t .. t + horizon`` exists (the common case), the NumPy plan runs as one generated
+  straight-line function: all ranges are constants there, so it is a NumPy call per operation
+  and nothing else (see :func:`_generate`); windows cut by the end of the trace take the
+  closures. An until at one step is a running minimum, a min and a max.
+
+``F``/``G`` over one signal's predicate on the list backend (``G[0,10](x > 0)``) reads the
+window's floats in one ``struct`` call and reduces them with ``min``/``max``.
 
 Both give bit-for-bit the values of :func:`stepstl.stl.robustness.evaluate`: negation pushed
 into a predicate (``x*(-k) - (-c)`` for ``-(x*k - c)``) and the min/max dualities are exact in
