@@ -2,13 +2,13 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stepstl.stl.robustness as rob
 from stepstl.errors import TraceError, UnknownSignalError
 from stepstl.stl import horizon, parse
-from stepstl.stl.ast import Not
+from stepstl.stl.ast import Always, Not, Predicate
 from stepstl.stl.robustness import robustness, robustness_signal, satisfies
 from tests.stl import naive
 from tests.stl.strategies import formulas, traces
@@ -227,6 +227,44 @@ def test_plan_equals_the_signal_on_both_backends(use_numpy, phi, trace, data):
         assert p.numpy_backend == use_numpy
 
 
+@given(phi=formulas(bounded=True), trace=traces(min_len=50, max_len=90), data=st.data())
+def test_generated_plan_equals_the_signal_where_windows_fit(phi, trace, data):
+    """The NumPy backend's generated straight-line function (windows inside the trace) and its
+    closures (windows cut at the end) against the whole signal, bit for bit."""
+    from stepstl.stl.ast import horizon
+    from stepstl.stl.plan import Plan
+
+    p = Plan(phi, numpy_backend=True)
+    if not phi.signals():
+        return
+    assert hasattr(p._at, "source")  # the generated function
+    n, h = len(trace["x"]), int(horizon(phi))
+    t = data.draw(st.integers(0, max(0, n - 1 - h)) if h < n else st.integers(0, n - 1))
+    expected = robustness_signal(phi, trace)
+    assert p.at(trace, t) == expected[t]
+    assert p.at(trace, n - 1) == expected[n - 1]  # cut window: the closures
+
+
+def test_plan_reads_non_contiguous_and_oddly_named_signals():
+    from stepstl.stl.plan import Plan
+
+    rng = np.random.default_rng(3)
+    base = rng.standard_normal(400)
+    strided = {"x": base[::2], "y": base[1::2][::-1]}
+    for text in ("G[0,10](x > 0)", "G[0,30]((x > -1) -> F[0,8](y > 0))",
+                 "(x > 0) U[0,12] (y > 0.5)"):
+        phi = parse(text)
+        expected = robustness_signal(phi, {k: v.copy() for k, v in strided.items()})
+        for use_numpy in (True, False):
+            p = Plan(phi, numpy_backend=use_numpy)
+            for t in (0, 17, 199):
+                assert p.at(strided, t) == expected[t]
+    odd = Always(Predicate((("speed of arm", 1.0),), ">", 0.5), 0, 20)
+    trace = {"speed of arm": rng.standard_normal(60)}
+    p = Plan(odd, numpy_backend=True)
+    assert p.at(trace, 3) == robustness_signal(odd, trace)[3]
+
+
 def test_plan_leaves_non_plain_inputs_to_the_general_path():
     from stepstl.stl.plan import Plan
 
@@ -251,3 +289,35 @@ def test_robustness_at_t_nan_from_finite_samples_is_refused():
         robustness_signal(phi, trace)
     with pytest.raises(TraceError, match="overflow"):
         robustness(phi, {k: list(v) for k, v in trace.items()}, 0)
+
+
+# --------------------------------------------------------------------------------------------
+# The direct path for F[0,b] / G[0,b] over one signal's predicate on long traces
+
+
+@settings(max_examples=12, deadline=None)
+@given(op=st.sampled_from(["F", "G"]), b=st.integers(0, 70), k=st.sampled_from([1.0, -1.0, 2.5, -0.5]),
+       c=st.sampled_from([0.0, 0.5, -1.25]), cmp=st.sampled_from([">", "<", ">=", "<="]),
+       extra=st.integers(0, 3000), seed=st.integers(0, 2**16))
+def test_direct_window_signal_equals_the_general_path(op, b, k, c, cmp, extra, seed):
+    n = rob._DIRECT_MIN + extra
+    x = np.round(np.random.default_rng(seed).standard_normal(n), 1)  # ties are common
+    phi = parse(f"{op}[0,{b}]({k}*x {cmp} {c})")
+    fast = rob._window_signal(phi, {"x": x})
+    assert fast is not None
+    saved, rob._DIRECT_MIN = rob._DIRECT_MIN, 10**12  # the general path
+    try:
+        general = robustness_signal(phi, {"x": x})
+    finally:
+        rob._DIRECT_MIN = saved
+    assert np.array_equal(fast, general)
+
+
+def test_direct_window_signal_names_a_non_finite_sample():
+    x = np.zeros(rob._DIRECT_MIN + 5)
+    for bad, where in ((np.inf, 7), (-np.inf, rob._CHUNK + 3), (np.nan, len(x) - 1)):
+        y = x.copy()
+        y[where] = bad
+        for text in ("G[0,10](x > 0)", "F[0,10](x > 0)"):
+            with pytest.raises(TraceError, match=f"at index {where}"):
+                robustness_signal(parse(text), {"x": y})

@@ -69,7 +69,8 @@ class ClauseParser(Reader):
         if w in ("release", "let") or (w in ("drop",) and self.peek(1) in ("it", "them")
                                        and self.peek(2) in BOUNDARY + (None,)):
             return self._release(start)
-        if w in ("keep", "hold") and self.peek(1) not in ("it", "them", "still", "there"):
+        if w in ("keep", "hold") and (self.peek(1) not in ("it", "them", "still", "there") or (
+                self.peek(1) in ("it", "them") and self.peek(2) in ("above", "over"))):
             got = self._carry_over(start)
             if got is not None:
                 return got
@@ -77,6 +78,19 @@ class ClauseParser(Reader):
                 and self.peek(2) in ("tower", "stack", "pile"):
             self.i += 3
             return self._tower(start, None)
+        if w in ("hand", "give", "pass", "offer", "present"):
+            got = self._handover(start)
+            if got is not None:
+                return got
+        if w in ("swap", "switch", "exchange", "interchange", "trade"):
+            got = self._swap(start)
+            if got is not None:
+                return got
+        if w in ("arrange", "line", "lay", "put", "place", "set", "organize", "organise",
+                 "position", "move", "order"):
+            got = self._row(start)
+            if got is not None:
+                return got
         if w == "stack":
             self.i += 1
             return self._stack(start)
@@ -88,7 +102,9 @@ class ClauseParser(Reader):
         if w == "wait" or w == "pause" or (w in ("stay", "hold", "remain", "sit")
                                            and self.peek(1) == "still"):
             self.i += 2 if self.peek(1) == "still" else 1
+            self.take("another", "a further", "an additional", "an extra", "a further")
             self.take("for")
+            self.take("another", "a further", "an additional", "an extra")
             self.take("at least", "about", "around", "roughly", "exactly")
             d = self.duration()
             if d is None:
@@ -114,10 +130,23 @@ class ClauseParser(Reader):
             any(self.at(f"{w} {g}") for g in GRIPPER)
             or self.peek(1) in ("to", "toward", "towards", "above", "over")
             or (self.peek(1) is not None and q.is_number(self.peek(1)))
+            or (self.peek(1) in ("up", "down", "upwards", "downwards")
+                and q.is_number(self.peek(2) or "") and w in ("go", "move"))
         ):
             self.i += 1
             self.take(*GRIPPER)
             return self._gripper(start)
+        if w in ("lower", "raise", "lift", "drop") and any(self.at(f"{w} {g}") for g in GRIPPER):
+            # "lower the gripper (by) 10 cm": a vertical move from where the tool is
+            self.i += 1
+            self.take(*GRIPPER)
+            self.take("by")
+            d = self.distance()
+            if d is None:
+                return self._fail(start)
+            sign = 1.0 if w == "raise" or w == "lift" else -1.0
+            return Clause("move_to", "", start, relation=Relation(
+                "shift", (), d, self.text(start, self.i), offset=(0.0, 0.0), lift=sign * d))
         if w in PUSH_VERBS:
             self.i += 1
             objs = self.phrases(bare_colors=True)
@@ -198,6 +227,11 @@ class ClauseParser(Reader):
             if ph is not None:
                 return ("first", ph)
         self.i = save
+        self.take(",")
+        ph = self.phrase(bare_colors=True)  # "..., the blue one first"
+        if ph is not None and self.take("first", "goes first", "comes first"):
+            return ("first", ph)
+        self.i = save
         return order
 
     def _subject_first(self, start: int) -> Any:
@@ -224,6 +258,11 @@ class ClauseParser(Reader):
                 or objs and not links and self.at(",") and self.peek(1) in KNOWN_VERBS:
             self.i += 1  # "The red cube, put it in the tray": the subject stands first
             return Clause("mention", "", start, objects=tuple(objs))
+        if objs and not links and not self.wanted and (
+                self.at("into") or self.at("onto") or (self.at(",") and self.peek(1) in (
+                    "into", "onto"))):
+            self.take(",")  # "Orange block into the basket.": a terse, verbless order
+            links = 1
         if not objs or not (links or self.wanted):
             self.i = save
             return None
@@ -294,9 +333,68 @@ class ClauseParser(Reader):
         self.i = save
         return None
 
+    def _handover(self, start: int) -> Clause | None:
+        """ "hand me the cup", "hand over the block", "give the cube to me"."""
+        save = self.i
+        self.i += 1
+        to_me = self.take("me over", "over to me", "me", "us", "over") is not None
+        objs = self.phrases(bare_colors=True)
+        if objs and self.take("over to me", "over to us", "to me", "to us",
+                              "to the user", "to the person", "to the human") is not None:
+            to_me = True
+        elif objs and self.at("over") and (self.peek(1) is None or self.peek(1) in BOUNDARY):
+            self.i += 1  # "hand the cube over" (not "pass the cube over the stove")
+            to_me = True
+        if not objs or not to_me:
+            self.i = save
+            return None
+        return Clause("handover", "", start, objects=tuple(objs))
+
+    def _swap(self, start: int) -> Clause | None:
+        """ "swap the red and blue cubes", "switch the positions of A and B", "swap A with B"."""
+        save = self.i
+        self.i += 1
+        self.take("the positions of", "the places of", "positions of", "places of", "round",
+                  "around")
+        objs = self.phrases(bare_colors=True)
+        if len(objs) == 1 and self.take("with", "and"):
+            objs += self.phrases(bare_colors=True)
+        if not objs:
+            self.i = save
+            return None
+        self.take("round", "around", "over", "places", "positions", "their places",
+                  "their positions")
+        return Clause("swap", "", start, objects=tuple(objs))
+
+    def _row(self, start: int) -> Clause | None:
+        """ "arrange the cubes in a row", "line up the blocks", "put the cups side by side"."""
+        save = self.i
+        self.i += 1
+        up = self.take("up", "out") is not None
+        objs = self.phrases(bare_colors=True)
+        if self.w[start] == "line" and not up:
+            up = self.take("up") is not None  # "line the cubes up"
+        got = self.take("in a row", "in a line", "in a straight line", "into a row",
+                        "into a line", "side by side", "in one row", "in a single row",
+                        "next to each other", "beside each other")
+        if not objs or (got is None and not (self.w[start] == "line" and up)):
+            self.i = save
+            return None
+        self.take("from left to right", "left to right")
+        return Clause("row", "", start, objects=tuple(objs))
+
     def _gripper(self, start: int) -> Any:
         save = self.i
-        self.take("to")
+        self.take("to", "by")
+        up = self.take("upwards", "upward", "up", "downwards", "downward", "down")
+        if up is not None:  # "move the gripper up by 5 cm"
+            self.take("by")
+            d = self.distance()
+            if d is not None:
+                return Clause("move_to", "", start, relation=Relation(
+                    "shift", (), d, self.text(save, self.i), offset=(0.0, 0.0),
+                    lift=d if up.startswith("up") else -d))
+            self.i = save
         d = self.distance()
         if self.take("above", "over"):
             target = self.phrase()

@@ -27,7 +27,10 @@ _TU = _alt(q.TIME_UNITS)
 _SU = _alt(q.SPEED_UNITS)
 _TRAIL = (r"(?: (?:from now|from the start|after the start|after starting|have passed|has passed"
           r"|have elapsed|has elapsed|into the task|at the latest|or less|or sooner|or more"
-          r"|or later|in total|of the start|of starting))?")
+          r"|or later|in total|of the start|of starting|are up|is up|are over|is over|have gone by"
+          r"|has gone by|go by|goes by))?")
+#: "at t=3", "at 4 seconds": the completion happens within this many seconds of the time named.
+AT_TOLERANCE = 0.5
 _ANCHOR = (r"(?:from now|from the start|after the start|after starting|into the task"
            r"|after you start|of the start|of starting)")
 _SCOPE = (r"throughout(?: the (?:whole |entire )?(?:task|motion))?|at all times|the whole time"
@@ -220,16 +223,20 @@ class Extractor:
             rf"(?:higher than|more than|above|over)"
             rf"|(?:keep|keeping|hold|holding)(?: it| them)? (?:below|under|lower than|no higher "
             rf"than|at most)|(?:staying|stay|remaining|remain) (?:below|under|lower than)"
-            rf"|no higher than|at a height of at most) (?P<h>{_NUM} (?:{_LU}))"
+            rf"|no higher than|at a height of at most|(?:and )?never (?:higher than|above)"
+            rf"|(?:and )?never more than) (?P<h>{_NUM} (?:{_LU}))"
             rf"(?: (?:high|above the table|off the table|in height|up))?{sc2}",
             height("max_height"))
         self.consume(
             rf"{sc}{pre}(?:at most|no more than|not more than) (?P<h>{_NUM} (?:{_LU})) "
             rf"(?:high|above the table|off the table|in height){sc2}", height("max_height"))
         self.consume(
-            rf"{sc}{pre}{lift}(?: it| them)? (?:up )?(?:by )?(?:at least|a minimum of|no less than"
+            rf"{sc}{pre}(?:(?:it|they) (?:is|are|gets|get|will be) )?(?:{lift}|lifted|raised"
+            rf"|carried)(?: it| them)? (?:up )?(?:by )?(?:at least|a minimum of|no less than"
             rf"|not less than) (?P<h>{_NUM} (?:{_LU}))"
-            rf"(?: (?:high|above the table|off the table|up|into the air))?{sc2}",
+            rf"(?: (?:high|above the table|off the table|up|into the air))?"
+            rf"(?: (?:on the way|along the way|on its way|in transit|while carrying it"
+            rf"|during the carry))?{sc2}",
             height("min_lift"))
 
         def band(m, starts, text):
@@ -308,12 +315,25 @@ class Extractor:
                 return Item(kind, {key: q.duration(v, u)}, (), text)
             return make
 
+        def at(m, starts, text):
+            g = m.groupdict()
+            t = q.duration(float(g["t"]), g["u"])
+            return Item("time_window", {"start": max(t - AT_TOLERANCE, 0.0),
+                                        "end": t + AT_TOLERANCE}, (), text)
+
+        self.consume(  # "at t=3" (tokens: "at 3 s"), "at 4 seconds", "at the 5 s mark"
+            rf"(?:exactly |precisely |right )?at (?:exactly |precisely )?(?:the )?(?P<t>{_NUM}) "
+            rf"(?P<u>{_TU})(?: mark)?(?: {_ANCHOR})?", at)
+        self.consume(  # "by the 7 second mark"
+            rf"(?:by|before|no later than) the (?P<t>{_NUM} (?:{_TU})) mark",
+            timed("deadline", "by"))
         self.consume(
             rf"(?:no sooner than|not sooner than|not before|no earlier than|not earlier than"
             rf"|not until|only after|after|at the earliest at|at the earliest after|at least)"
             rf" (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("not_before", "after"))
         self.consume(
-            rf"(?:within the first|during the first|in the first|within|in under|in less than"
+            rf"(?:(?:taking|take|using|in) (?:no more than|at most|less than|under|not more than)"
+            rf"|within the first|during the first|in the first|within|in under|in less than"
             rf"|in at most|in no more than|in fewer than|before the first"
             rf"|no later than|not later than|at the latest by|at the latest at|by|before"
             rf"|at most|under|in) (?P<t>{_NUM} (?:{_TU})){_TRAIL}", timed("deadline", "by"))

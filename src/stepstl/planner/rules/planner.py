@@ -14,6 +14,7 @@ from stepstl.planner.rules.grounding import Builder
 from stepstl.planner.rules.phrases import Extractor
 from stepstl.planner.rules.sequence import Parser
 from stepstl.planner.rules.state import State
+from stepstl.planner.rules.timeline import check_timeline
 from stepstl.planner.rules.tokens import drop_fillers, merge_compounds, tokenize
 from stepstl.planner.rules.tree import Choice, Cond, Item, Once
 from stepstl.planner.rules.words import KNOWN_VERBS
@@ -27,8 +28,9 @@ log = logging.getLogger(__name__)
 UNDERSTOOD = (
     "verbs: put, place, move, bring, set, drop, lay, carry, take, get, leave, stand, lower, "
     "shift, transfer, relocate, deposit, pick up, grab, grasp, lift, stack, push, slide, hover, "
-    "keep/hold X above Y then release it, wait, go home, go to, move the gripper to, sort, build "
-    "a tower, hold it there; subject first: 'the cube should end up in the tray', 'I'd like "
+    "keep/hold X above Y then release it, wait, go home, go to, move the gripper to, move the "
+    "gripper N cm up/down/left/forward, hand me / hand over X, swap A and B, arrange X in a row, "
+    "sort, build a tower, hold it there; subject first: 'the cube should end up in the tray', 'I'd like "
     "the cube moved to the tray'; relations: left of, right of, in front of, behind, closer to "
     "you than, further away than, to the robot's left of, on the far/near side of, the mug's "
     "far side, N cm left and M cm behind, above, on, onto, in, into, next to, beside, between "
@@ -37,7 +39,7 @@ UNDERSTOOD = (
     "avoid, stay away from, keep clear of, don't touch, with a N cm margin, keeping N cm above, "
     "with N cm clearance, slowly, at most N cm/s, never higher than N cm, lift it at least N cm, "
     "no closer than N cm to X, no farther than N cm from X, with x between A and B m, within A "
-    "to B s, within / by / before N s, no sooner than / not before / after N s, for N s; logic: "
+    "to B s, at t=N, within / by / before N s, no sooner than / not before / after N s, for N s; logic: "
     "and, then, or, whichever is closer, one by one (largest first), once ..., before doing "
     "..., if ... otherwise / else ..., unless"
 )
@@ -114,7 +116,8 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
             unmapped=(text,))
     globals_ = _scope(parser)
     builder = Builder(request, vocab)
-    start = State([], None, {e.name: e.position for e in scene.entities}, Context())
+    start = State([], None, {e.name: e.position for e in scene.entities}, Context(),
+                  tool=tuple(scene.platform.home))
     gl = [builder.constraint(item, start.copy()) for item in globals_]
     for c in gl:
         builder.check_times(c)
@@ -134,6 +137,7 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
                     f"'{item.text}' cannot apply to any step of {text!r}: no skill used there "
                     f"({', '.join(sorted({d['skill'] for d in st.drafts}))}) takes a {item.kind} "
                     "constraint", instruction=text, unmapped=(item.text,))
+        check_timeline(st.drafts, builder.episode_s())
         keepout = builder.keepout_problem(st, gl)
         if keepout is not None:
             if not has_choice:
@@ -230,6 +234,11 @@ def _spec_dict(text: str, st: State, globals_: list[dict[str, Any]]) -> dict[str
     }
 
 
+#: Words after which a constraint phrase that directly precedes a clause opens that clause.
+_BETWEEN = frozenset({"then", ",", "and", "next", "finally", "afterwards", "lastly", ";",
+                      "subsequently", "after that", "that"})
+
+
 def _scope(parser: Parser) -> list[Item]:
     """Attach each constraint marker to a clause or to the spec (module docstring, Scope)."""
     clauses = sorted(parser.clauses, key=lambda c: (c.start, c.end))
@@ -244,7 +253,15 @@ def _scope(parser: Parser) -> list[Item]:
         if not item.goal_only and (item.forced_global or single or leading or trailing):
             globals_.append(item)
             continue
-        if not owners:
+        k = j + 1 if j < len(parser.w) and parser.w[j] == "," else j
+        nxt = [c for c in clauses if c.start == k]
+        first = item.text.split()[0].lower() if item.text.split() else ""
+        if nxt and ((not owners and not leading and j > 0 and parser.w[j - 1] in _BETWEEN)
+                    or (owners and all(c.end == j for c in owners) and first in ("and", "then"))):
+            # "..., then within 8 s put the blue cube ...", "... and slowly put ...": the
+            # phrase opens the next clause
+            owners = nxt
+        elif not owners:
             if leading:
                 goal = [c for c in clauses if c.kind != "pick"] or clauses
                 span = (goal[0].start, goal[0].end)

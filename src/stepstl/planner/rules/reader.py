@@ -185,12 +185,17 @@ class Reader:
                             "further away", "farther away", "away from you", "further back",
                             "farther back", "forward", "forwards", "backward", "backwards",
                             "back", "to the left", "to the right", "leftward", "rightward",
-                            "left", "right")
+                            "left", "right", "upwards", "upward", "up", "higher", "downwards",
+                            "downward", "down", "lower")
             if got is not None and (self.end() or self.peek() in _ENDS):
                 if "left" in got:
                     return "left"
                 if "right" in got:
                     return "right"
+                if got in ("upwards", "upward", "up", "higher"):
+                    return "up"
+                if got in ("downwards", "downward", "down", "lower"):
+                    return "down"
                 if got in ("further away", "farther away", "away from you", "further back",
                            "farther back", "forward", "forwards"):
                     return "behind"
@@ -210,6 +215,10 @@ class Reader:
         ph = Phrase(**{**got[0].__dict__, "text": self.text(self.i, got[1])})
         self.i = got[1] + 1
         side = self.peek()
+        if side in ("edge", "side", "rim", "border") and not (
+                self.peek(1) is not None and self.peek(1) not in _ENDS):
+            self.i += 1  # "at the plate's edge": beside it, as "next to"
+            return Relation("next", (ph,), None, self.text(start, self.i))
         kind = {"far": "behind", "back": "behind", "rear": "behind", "near": "front",
                 "front": "front", "left": "left", "right": "right"}.get(side or "")
         if kind is None or self.peek(1) not in ("side", "edge", "end"):
@@ -220,7 +229,11 @@ class Reader:
 
     def relation(self, *, gripper: bool = False) -> Relation | None:
         start = self.i
+        if self.at("at") and q.is_number(self.peek(1) or ""):
+            self.i += 1  # "at 10 cm to the left of the mug"
         d = self.distance()
+        if d is None:
+            self.i = start
         kind = None
         self.take("just", "directly")
         if d is None:
@@ -253,7 +266,8 @@ class Reader:
         elif self.take("into", "inside of", "inside", "in"):
             kind = "in"
         elif self.take("next to", "beside", "alongside", "near", "close to", "by the side of",
-                       "by"):
+                       "at the edge of", "by the edge of", "on the edge of", "at the side of",
+                       "next to the edge of", "by"):
             kind = "next"
         elif self.take("between"):
             a = self.phrase()
@@ -269,6 +283,9 @@ class Reader:
             kind = "to"
         if kind is None and d is not None:
             kind = self._shift_direction()
+            if kind in ("up", "down"):  # "move the gripper 10 cm up"
+                return Relation("shift", (), d, self.text(start, self.i), offset=(0.0, 0.0),
+                                lift=d if kind == "up" else -d)
             if kind is not None:  # "move the cube 5 cm to the right": from where it is
                 off = {"left": (-d, 0.0), "right": (d, 0.0), "front": (0.0, -d),
                        "behind": (0.0, d)}[kind]
@@ -286,6 +303,8 @@ class Reader:
         if ref is None:
             self.i = start
             return None
+        if kind == "next" and self.at("'s") and self.peek(1) in ("edge", "side", "rim"):
+            self.i += 2  # "next to the plate's edge"
         if d is None and self.at(",") and q.is_number(self.peek(1) or "") \
                 and self.peek(2) in q.LENGTH_UNITS and self.peek(3) == "away":
             self.i += 1  # "to your left of the mug, 5 cm away"
