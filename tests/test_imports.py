@@ -29,7 +29,8 @@ def rel(path: Path) -> str:
 # heavy or rim dependencies -> where they may be imported (path prefixes under src/stepstl)
 ALLOWED = {
     "mujoco": ("sim/",),
-    "torch": ("stl/smooth.py", "predicates/_xp.py", "control/", "planner/", "runtime/", "eval/"),
+    "torch": ("stl/smooth.py", "predicates/_xp.py", "control/", "planner/", "runtime/", "eval/",
+              "policy/model.py", "policy/train.py", "policy/executor.py"),
     "openai": ("planner/llm/",),
     "gymnasium": ("sim/",),
     "matplotlib": ("runtime/report.py",), "tqdm": ("cli/run.py",),
@@ -37,7 +38,7 @@ ALLOWED = {
 
 # DESIGN.md's package order: a package imports only packages listed before it.
 ORDER = ("stl", "world", "predicates", "skills", "spec", "compiler", "planner", "control",
-         "runtime", "perception", "sim", "eval", "cli")
+         "runtime", "policy", "perception", "sim", "eval", "cli")
 
 
 @pytest.mark.parametrize("path", MODULES, ids=rel)

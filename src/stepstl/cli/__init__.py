@@ -16,7 +16,8 @@ from stepstl.textio import printable
 
 # Modules providing subcommands, in the order they appear in --help.
 _COMMAND_MODULES = ("stepstl.cli.plan", "stepstl.cli.monitor", "stepstl.cli.spec",
-                    "stepstl.cli.run", "stepstl.cli.sim", "stepstl.cli.eval")
+                    "stepstl.cli.run", "stepstl.cli.sim", "stepstl.cli.demos",
+                    "stepstl.cli.policy", "stepstl.cli.eval")
 
 
 def build_parser() -> argparse.ArgumentParser:

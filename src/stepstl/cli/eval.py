@@ -20,7 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "pool, judge each trial with the ground-truth oracle and write a markdown "
                     "+ CSV report with Wilson 95 %% intervals. Resumable: a rerun with the same "
                     "--out skips finished trials.")
-    p.add_argument("experiment", choices=("rq1", "rq3", "suite"))
+    p.add_argument("experiment", choices=("rq1", "rq2", "rq3", "suite"))
     p.add_argument("--trials", type=int, default=10, help="seeds per task and arm (10)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (1)")
     p.add_argument("--seed", type=int, default=0, help="first seed; trials use seed..seed+N-1 (0)")
@@ -30,10 +30,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="comma-separated task ids of the experiment to run (all)")
     p.add_argument("--out", required=True, help="results folder (created; reused to resume)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--policy", default=None,
+                   help="rq2: the pick policy checkpoint (stepstl policy train --out)")
+    p.add_argument("--switch-threshold", type=float, default=0.025,
+                   help="rq2: safety margin (m) below which MPC takes over (0.025)")
     p.set_defaults(func=_eval)
 
 
 def _eval(args: argparse.Namespace) -> int:
+    if args.experiment == "rq2":
+        from stepstl.eval.rq2 import cli_main
+
+        return cli_main(args)
     from stepstl.errors import EvalError
     from stepstl.eval.report import rates, write_report
     from stepstl.eval.runner import run_trials, trial_plan

@@ -54,6 +54,14 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
                    help="step budget of each subtask before a timeout (600)")
     p.add_argument("--no-video", action="store_true", help="do not render the front camera")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--policy", action="append", default=[], metavar="SKILL=CHECKPOINT",
+                   help="bind a trained policy checkpoint to a skill (e.g. pick=policy.pt): "
+                        "its subtasks run the policy, monitored by STL, switching to MPC when a "
+                        "safety clause's margin falls below --switch-threshold; repeatable. "
+                        "Without it a subtask that names the policy executor runs MPC, with a "
+                        "notice")
+    p.add_argument("--switch-threshold", type=float, default=0.025, metavar="METRES",
+                   help="safety margin (m) below which MPC takes over from a policy (0.025)")
     add_perception_options(p)
 
 
@@ -275,7 +283,7 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
     next step (see :class:`Interrupts`): the report then covers what ran.
     """
     from stepstl.errors import require_package
-    from stepstl.runtime import MpcExecutor, RunConfig, read_history, run
+    from stepstl.runtime import RunConfig, read_history, run
     from stepstl.runtime.report import write_report
 
     video = None
@@ -293,11 +301,14 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
     history = out / HISTORY_JSONL
     config = RunConfig(history_path=history, overwrite=args.force, max_steps=args.max_steps,
                        max_recalls=getattr(args, "max_recalls", RunConfig.max_recalls))
-    executor = _Progress(MpcExecutor(dt=plan.dt), bar, len(plan.subtasks), args.max_steps)
+    plan, executors, switches = policy_executors(plan, env, args)
+    executors = {name: _Progress(ex, bar, len(plan.subtasks), args.max_steps)
+                 for name, ex in executors.items()}
     with Interrupts() as stop:  # kept until the report is written: a second signal quits
         try:
-            episode = run(plan, _Filmed(env, video), {"mpc": executor}, config=config,
-                          seed=args.seed, reset=False, recall=recall, stop=stop)
+            episode = run(plan, _Filmed(env, video), executors, config=config,
+                          seed=args.seed, reset=False, recall=recall, stop=stop,
+                          switches=switches)
         finally:
             if bar is not None:
                 bar.close()
@@ -314,6 +325,8 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
         if e.kind.value == "settled":
             print(f"  settled: every object at rest {episode.settle_steps * plan.dt:.2f} s "
                   "after the last subtask; the finished goals hold there")
+        if e.kind.value in ("switch", "fallback"):
+            print(f"  {e.kind.value} at step {e.step}: {e.detail}")
         if e.kind.value == "replan":
             print(f"  replanned at step {e.step}: {e.detail}")
             for r in e.data.get("revisions", []):
@@ -325,6 +338,76 @@ def execute(plan: Any, env: Any, scene: Any, out: Path, args: argparse.Namespace
     for p in sorted(out.iterdir()):
         print(f"  {p.name}")
     return episode
+
+
+def parse_policies(specs: list[str]) -> dict[str, str]:
+    """``--policy SKILL=CHECKPOINT`` values -> ``{skill: path}``.
+
+    Raises:
+        SpecError: a value without ``=``, an unknown skill, or a skill bound twice.
+    """
+    from stepstl.errors import SpecError
+    from stepstl.skills import default_catalog
+
+    skills = default_catalog().names()
+    out: dict[str, str] = {}
+    for text in specs:
+        skill, sep, path = text.partition("=")
+        skill, path = skill.strip(), path.strip()
+        if not sep or not skill or not path:
+            raise SpecError(f"--policy expects SKILL=CHECKPOINT, e.g. pick=policy.pt; got "
+                            f"{text!r}")
+        if skill not in skills:
+            raise SpecError(f"--policy {text!r}: no skill {skill!r}; skills: "
+                            f"{', '.join(sorted(skills))}")
+        if skill in out:
+            raise SpecError(f"--policy binds skill {skill!r} twice; give one checkpoint each")
+        out[skill] = path
+    return out
+
+
+def policy_executors(plan: Any, env: Any, args: argparse.Namespace) -> tuple[Any, dict, Any]:
+    """``(plan, executors, switches)`` for a run: MPC, plus one
+    :class:`~stepstl.policy.executor.PolicyExecutor` per ``--policy`` binding with plan-derived
+    switching (:mod:`stepstl.runtime.switching`). Prints a notice for every subtask whose named
+    executor is not available (MPC runs it; the history records a ``fallback`` event)."""
+    from stepstl.runtime import MpcExecutor
+    from stepstl.runtime.switching import (
+        RecoveryMpc,
+        SwitchConfig,
+        bind_policies,
+        is_policy,
+        plan_switching,
+    )
+
+    bound = parse_policies(getattr(args, "policy", []) or [])
+    mpc = MpcExecutor(dt=plan.dt)
+    executors: dict[str, Any] = {"mpc": mpc}
+    switches = None
+    if bound:
+        from stepstl.policy.executor import PolicyExecutor
+        from stepstl.policy.train import load_policy
+        from stepstl.sim.policy_eval import SimSensors
+
+        sim = getattr(env, "env", env)
+        plan = bind_policies(plan, bound)
+        for skill, path in bound.items():
+            policy = load_policy(path)
+            executors[f"policy:{skill}"] = PolicyExecutor(policy, SimSensors(sim))
+            print(f"policy for {skill}: {path} (cameras {', '.join(policy.cameras)}, "
+                  f"data set {policy.meta.get('dataset', {}).get('digest', '?')[:12]})")
+        plan, switches = plan_switching(plan, SwitchConfig(threshold=args.switch_threshold))
+        executors["mpc"] = RecoveryMpc(mpc)
+    for sub in plan.subtasks:
+        if sub.executor not in executors:
+            hint = (f"; pass --policy {sub.skill}=CHECKPOINT to run a trained policy"
+                    if is_policy(sub.executor) else "")
+            print(f"notice: subtask {sub.index} ({sub.skill}) names executor "
+                  f"{sub.executor!r}, which is not available: MPC runs it{hint}")
+        elif is_policy(sub.executor):
+            print(f"subtask {sub.index} ({sub.skill}) runs {sub.executor}, switching to MPC "
+                  f"below a {args.switch_threshold:g} m safety margin")
+    return plan, executors, switches
 
 
 def _run_spec(args: argparse.Namespace) -> int:

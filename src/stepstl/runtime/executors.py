@@ -371,41 +371,59 @@ class SwitchRule:
     Args:
         primary: executor that starts the subtask.
         fallback: executor that takes over when the trigger fires.
-        trigger: channel whose margin (the named constraint's predicate) is watched.
+        trigger: channel (or channels: the least margin counts) whose margin (the named
+            constraint's predicate) is watched.
         below: the fallback takes over when ``trigger``'s margin < ``below`` (m).
         hand_back: channel whose margin >= ``reached`` marks the region that hands the subtask
             back to the primary (None: the fallback keeps it).
         reached: threshold of ``hand_back``.
+        rearm: hysteresis: after a hand-back the trigger re-arms once its margin is back at or
+            above ``below + rearm`` (m).
     """
 
     primary: str
     fallback: str
-    trigger: str
+    trigger: str | tuple[str, ...]
     below: float = 0.0
     hand_back: str | None = None
     reached: float = 0.0
+    rearm: float = 0.0
 
     def __post_init__(self) -> None:
         if self.primary == self.fallback:
             raise RuntimeLoopError(
                 f"SwitchRule: primary and fallback are both {self.primary!r}; name two executors"
             )
-        for name in ("below", "reached"):
+        for name in ("below", "reached", "rearm"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise RuntimeLoopError(f"SwitchRule.{name} must be a finite number, got {v!r}")
+        if self.rearm < 0:
+            raise RuntimeLoopError(f"SwitchRule.rearm must be >= 0 m, got {self.rearm}")
+        if not self.triggers:
+            raise RuntimeLoopError("SwitchRule.trigger names no channel; give one or more")
+
+    @property
+    def triggers(self) -> tuple[str, ...]:
+        """The trigger channels."""
+        return (self.trigger,) if isinstance(self.trigger, str) else tuple(self.trigger)
 
 
 @dataclass
 class Switcher:
     """The switching state machine of one subtask: ``update(sample)`` returns the executor to
     use for this step and whether it just changed. After a hand-back the trigger stays disarmed
-    until its channel is back at or above ``below`` (hysteresis)."""
+    until its least margin is back at or above ``below + rearm`` (hysteresis).
+
+    Attributes:
+        blame: ``(channel, margin)`` of the least trigger margin at the last update.
+    """
 
     rule: SwitchRule
     current: str = field(init=False)
     handed_back: bool = field(default=False, init=False)
     armed: bool = field(default=True, init=False)
+    blame: tuple[str, float] = field(default=("", math.nan), init=False)
 
     def __post_init__(self) -> None:
         self.current = self.rule.primary
@@ -414,24 +432,27 @@ class Switcher:
         """Returns ``(executor, why)``; ``why`` is None when nothing changed, else
         ``"trigger"`` or ``"hand_back"``."""
         r = self.rule
-        for name in (r.trigger, r.hand_back):
+        for name in (*r.triggers, r.hand_back):
             if name is not None and name not in sample:
                 raise RuntimeLoopError(
                     f"SwitchRule names channel {name!r}, which this subtask does not have; "
                     f"channels: {', '.join(sorted(sample))}"
                 )
-        margin = float(sample[r.trigger])
+        channel = min(r.triggers, key=lambda n: float(sample[n]))
+        margin = float(sample[channel])
+        self.blame = (channel, margin)
         if self.current == r.primary:
             if not self.armed:
                 # hysteresis: after a hand-back the trigger re-arms only once its channel has
                 # recovered, or a hand-back inside the trigger zone would flip straight back
-                self.armed = margin >= r.below
+                self.armed = margin >= r.below + r.rearm
             elif margin < r.below:
                 self.current = r.fallback
                 return self.current, "trigger"
         elif r.hand_back is not None and float(sample[r.hand_back]) >= r.reached:
             self.current = r.primary
             self.handed_back = True
-            self.armed = margin >= r.below
+            self.armed = margin >= r.below + r.rearm
+            self.blame = (r.hand_back, float(sample[r.hand_back]))
             return self.current, "hand_back"
         return self.current, None

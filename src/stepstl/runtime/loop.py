@@ -317,9 +317,24 @@ class ActiveSubtask:
         new, why = self.switcher.update(z)
         if why is None:
             return None
+        channel, margin = self.switcher.blame
+        label = next((lab for lab, c in zip(self.labels, self.subtask.clauses)
+                      if channel in c.formula.signals()), None)
+        i = self.labels.index(label) if label is not None else None
+        rho = None if i is None or not self.verdicts else [self.verdicts[i].rho_lo,
+                                                           self.verdicts[i].rho_hi]
+        what = f"{label or channel} at {margin:+.4f}" if why == "trigger" \
+            else f"{channel} reached ({margin:+.4f})"
         event = Event(EventKind.SWITCH, step, self.subtask.index,
-                      f"{self.name} -> {new} ({why})", {"from": self.name, "to": new, "why": why})
+                      f"{self.name} -> {new} ({why}: {what})",
+                      {"from": self.name, "to": new, "why": why, "channel": channel,
+                       "margin": margin, "clause": label, "clause_rho": rho,
+                       "local_step": self.k})
         self.name, self.executor = resolve(new)
+        if self.name != new:
+            event = dataclasses.replace(event, detail=f"{event.detail}; {new!r} was not given, "
+                                        f"{self.name!r} runs instead",
+                                        data={**event.data, "substitute": self.name})
         self.executor.start(self.subtask, self.formula, self.trace(drop_last=True))
         if self.name not in self.used:
             self.used.append(self.name)
@@ -440,13 +455,25 @@ class EpisodeRunner:
         sub = self.plan.subtasks[index]
         rule = self.switch_rule(index, sub)
         switcher = Switcher(rule) if rule is not None else None
-        named = self.resolve(rule.primary if rule is not None else sub.executor)
+        wanted = rule.primary if rule is not None else sub.executor
+        named = self.resolve(wanted)
         self.active = ActiveSubtask(sub, self.t, self.config.recall_threshold, named, switcher)
         self.starting = replanned
         self.pending.append(Event(EventKind.START, self.t, index,
                                   f"start {sub.skill}: {sub.description}",
                                   {"named": sub.executor, "executor": named[0],
                                    "formula": str(self.active.formula)}))
+        if named[0] != wanted:
+            self.fallback_notice(index, wanted, named[0])
+
+    def fallback_notice(self, index: int, wanted: str, used: str) -> None:
+        """A named executor is missing and the substitute runs: say so, in the log and the
+        history, never silently."""
+        text = (f"subtask {index} names executor {wanted!r}, which was not given; {used!r} "
+                f"runs it instead")
+        log.warning("%s", text)
+        self.pending.append(Event(EventKind.FALLBACK, self.t, index, text,
+                                  {"named": wanted, "executor": used}))
 
     def observe(self) -> _Sample:
         """Read the world; the active subtask's monitors and the supervisors take the sample."""
@@ -649,7 +676,6 @@ class EpisodeRunner:
         if name in self.executors:
             return name, self.executors[name]
         if self.substitute is not None and self.substitute in self.executors:
-            log.info("no executor %r given; %r runs the subtask", name, self.substitute)
             return self.substitute, self.executors[self.substitute]
         raise RuntimeLoopError(
             f"no executor named {name!r}; executors given: {one_of(self.executors)}"
@@ -725,8 +751,9 @@ def run(plan: Plan, env: Env, executors: Mapping[str, Executor] | None = None, *
         seed: passed to ``env.reset``.
         reset: reset the environment first (False: continue from its current state).
         substitute: executor used for a subtask whose named executor (``subtask.executor``) is
-            not in ``executors`` -- ``"mpc"`` makes MPC-only runs of plans that name a policy;
-            None raises instead.
+            not in ``executors`` -- ``"mpc"`` makes MPC-only runs of plans that name a policy,
+            with a :attr:`EventKind.FALLBACK` event in the history and a logged warning each
+            time; None raises instead.
         supervisors: the whole-task monitors (:class:`Supervisor`); default
             :func:`default_supervisors` of ``config`` (finished goals kept, objects not to
             disturb); ``[]`` for none.

@@ -26,6 +26,7 @@ class EventKind(str, Enum):
     VIOLATION = "violation"    # a clause's robustness fell below the recall threshold
     TIMEOUT = "timeout"        # the subtask ran out of steps before completing
     SWITCH = "switch"          # the executor was switched (fallback taken or handed back)
+    FALLBACK = "fallback"      # the executor a subtask names is not available; another runs it
     RECALL = "recall"          # System 2 was recalled with Feedback
     REPLAN = "replan"          # a recall handler returned a new plan; the loop continues on it
     SETTLED = "settled"        # the plan is done and every object is at rest: goals judged

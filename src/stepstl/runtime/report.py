@@ -41,7 +41,8 @@ EVENT_STYLE = {EventKind.START: ("o", "black"), EventKind.COMPLETION: ("*", "tab
                EventKind.VIOLATION: ("X", "tab:red"), EventKind.TIMEOUT: ("s", "tab:orange"),
                EventKind.SWITCH: ("D", "tab:purple"), EventKind.RECALL: ("v", "tab:brown"),
                EventKind.REPLAN: ("^", "tab:cyan"), EventKind.SETTLED: ("P", "tab:olive"),
-               EventKind.INTERRUPTED: ("x", "tab:gray")}
+               EventKind.INTERRUPTED: ("x", "tab:gray"),
+               EventKind.FALLBACK: ("d", "tab:pink")}
 #: Default avoid margin (m) when the plan does not say (matches the ``avoid`` predicate).
 _AVOID_MARGIN = 0.05
 
