@@ -349,7 +349,7 @@ def parse_policies(specs: list[str]) -> dict[str, str]:
     from stepstl.errors import SpecError
     from stepstl.skills import default_catalog
 
-    skills = default_catalog().names()
+    skills = default_catalog().names
     out: dict[str, str] = {}
     for text in specs:
         skill, sep, path = text.partition("=")

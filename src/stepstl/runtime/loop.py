@@ -471,7 +471,7 @@ class EpisodeRunner:
         history, never silently."""
         text = (f"subtask {index} names executor {wanted!r}, which was not given; {used!r} "
                 f"runs it instead")
-        log.warning("%s", text)
+        log.info("%s", text)
         self.pending.append(Event(EventKind.FALLBACK, self.t, index, text,
                                   {"named": wanted, "executor": used}))
 
@@ -752,7 +752,7 @@ def run(plan: Plan, env: Env, executors: Mapping[str, Executor] | None = None, *
         reset: reset the environment first (False: continue from its current state).
         substitute: executor used for a subtask whose named executor (``subtask.executor``) is
             not in ``executors`` -- ``"mpc"`` makes MPC-only runs of plans that name a policy,
-            with a :attr:`EventKind.FALLBACK` event in the history and a logged warning each
+            with a :attr:`EventKind.FALLBACK` event in the history and a log line each
             time; None raises instead.
         supervisors: the whole-task monitors (:class:`Supervisor`); default
             :func:`default_supervisors` of ``config`` (finished goals kept, objects not to
