@@ -10,16 +10,16 @@ import pytest
 pytest.importorskip("torch")
 pytest.importorskip("mujoco")
 
-from stepstl.compiler import compile_plan  # noqa: E402
-from stepstl.policy.dataset import read_info  # noqa: E402
-from stepstl.policy.executor import PolicyExecutor  # noqa: E402
-from stepstl.policy.model import ModelConfig  # noqa: E402
-from stepstl.policy.train import TrainConfig, train  # noqa: E402
-from stepstl.runtime import EventKind, RunConfig, run  # noqa: E402
-from stepstl.sim import load_scenario, make_env  # noqa: E402
-from stepstl.sim.demos import record_pick_demos, without  # noqa: E402
-from stepstl.sim.policy_eval import PickJudge, SimSensors  # noqa: E402
-from stepstl.skills import default_catalog  # noqa: E402
+from stepstl.compiler import compile_plan
+from stepstl.policy.dataset import read_info
+from stepstl.policy.executor import PolicyExecutor
+from stepstl.policy.model import ModelConfig
+from stepstl.policy.train import TrainConfig, train
+from stepstl.runtime import EventKind, RunConfig, run
+from stepstl.sim import load_scenario, make_env
+from stepstl.sim.demos import record_pick_demos, without
+from stepstl.sim.policy_eval import PickJudge, SimSensors
+from stepstl.skills import default_catalog
 
 
 @pytest.fixture(scope="module")

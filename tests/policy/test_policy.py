@@ -10,8 +10,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from stepstl.errors import OutputExistsError  # noqa: E402
-from stepstl.policy.dataset import (  # noqa: E402
+from stepstl.errors import OutputExistsError
+from stepstl.policy.dataset import (
     DatasetError,
     Episode,
     episodes,
@@ -19,8 +19,8 @@ from stepstl.policy.dataset import (  # noqa: E402
     read_info,
     write_dataset,
 )
-from stepstl.policy.model import ModelConfig  # noqa: E402
-from stepstl.policy.train import (  # noqa: E402
+from stepstl.policy.model import ModelConfig
+from stepstl.policy.train import (
     TrainConfig,
     load_policy,
     save_checkpoint,

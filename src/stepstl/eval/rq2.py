@@ -283,15 +283,17 @@ def markdown(results: list[Rq2Trial]) -> str:
     """The RQ2 table (ground-truth counts), with the seed paper's numbers beside it."""
     from stepstl.eval.report import wilson
 
-    rows = ["| arm | n | threat detected before contact | rerouted without contact | "
-            "grasp completed (Wilson 95 %) | collided with the obstacle |",
+    rows = [("| arm | n | threat detected before contact | rerouted without contact | "
+             "grasp completed (Wilson 95 %) | collided with the obstacle |"),
             "|---|---|---|---|---|---|"]
+
+    def cell(v: int | None, n: int) -> str:
+        return "-" if v is None else f"{v}/{n}"
+
     for arm, s in summary(results).items():
         lo, hi = wilson(s["completed"], s["n"])
-
-        def cell(v):
-            return "-" if v is None else f"{v}/{s['n']}"
-        rows.append(f"| {arm} | {s['n']} | {cell(s['detected'])} | {cell(s['rerouted'])} | "
+        rows.append(f"| {arm} | {s['n']} | {cell(s['detected'], s['n'])} | "
+                    f"{cell(s['rerouted'], s['n'])} | "
                     f"{s['completed']}/{s['n']} ({lo:.0%}-{hi:.0%}) | {s['collided']}/{s['n']} |")
     rows.append("")
     rows.append("Seed paper (real robot, N = 30): switching detected 29, rerouted 25, grasp "

@@ -58,6 +58,33 @@ class _Noisy:
         return getattr(self._env, name)
 
 
+class _Recording:
+    """One episode being recorded: the state and images before each action, and the action."""
+
+    def __init__(self, env: Any, cameras: tuple[str, ...], size: tuple[int, int],
+                 lo: np.ndarray, hi: np.ndarray) -> None:
+        self.env, self.cameras, self.lo, self.hi = env, cameras, lo, hi
+        self.renderer = env.renderer(size)
+        self.states: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+        self.frames: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
+
+    def snap(self, obs: dict[str, np.ndarray]) -> None:
+        self.states.append(sensor_state(obs))
+        for c in self.cameras:
+            self.frames[c].append(self.renderer.rgb(self.env.data, c))
+
+    def on_step(self, obs: dict[str, np.ndarray], action: np.ndarray) -> None:
+        self.actions.append(np.clip(np.asarray(action, float), self.lo, self.hi)
+                            .astype(np.float32))
+        self.snap(obs)
+
+    def episode(self, seed: int) -> Episode:
+        t = len(self.actions)  # the last observation has no action
+        return Episode({c: np.stack(self.frames[c][:t]) for c in self.cameras},
+                       np.stack(self.states[:t]), np.stack(self.actions), seed)
+
+
 @dataclass(frozen=True)
 class RecordResult:
     """What :func:`record_pick_demos` did: the data set, and which seeds failed and why."""
@@ -90,7 +117,6 @@ def record_pick_demos(out: str | Path, *, scenario: str | ScenarioConfig = "ches
         DatasetError / OutputExistsError: see :func:`~stepstl.policy.dataset.write_dataset`.
     """
     from stepstl.sim.env import make_env
-    from stepstl.sim.recorder import DemoRecorder
     from stepstl.sim.scripted import ScriptedSkills
 
     if episodes < 1 or noise < 0 or hold_s < 0:
@@ -114,24 +140,10 @@ def record_pick_demos(out: str | Path, *, scenario: str | ScenarioConfig = "ches
         for i in range(episodes):
             s = seed + i
             obs, _ = env.reset(seed=s)
-            states: list[np.ndarray] = []
-            actions: list[np.ndarray] = []
-            frames: dict[str, list[np.ndarray]] = {c: [] for c in cameras}
-            renderer = env.renderer(size)
-
-            def snap(o: dict[str, np.ndarray]) -> None:
-                states.append(sensor_state(o))
-                for c in cameras:
-                    frames[c].append(renderer.rgb(env.data, c))
-
-            snap(obs)
-
-            def on_step(o, a) -> None:
-                actions.append(np.clip(np.asarray(a, float), lo, hi).astype(np.float32))
-                snap(o)
-
+            rec = _Recording(env, cameras, size, lo, hi)
+            rec.snap(obs)
             rng = np.random.default_rng([s, 7])
-            skills = ScriptedSkills(_Noisy(env, noise, rng), on_step=on_step)
+            skills = ScriptedSkills(_Noisy(env, noise, rng), on_step=rec.on_step)
             z0 = env.object_pose(cube)[0][2]
             result = skills.pick(cube)
             if result.ok and hold_s > 0:
@@ -141,9 +153,7 @@ def record_pick_demos(out: str | Path, *, scenario: str | ScenarioConfig = "ches
             grasped = bool(env.contacts()[1][env.index.object_names.index(cube)])
             ok = result.ok and grasped and lifted > 0.06
             if ok:
-                t = len(actions)  # the last observation has no action
-                kept.append(Episode({c: np.stack(frames[c][:t]) for c in cameras},
-                                    np.stack(states[:t]), np.stack(actions), s))
+                kept.append(rec.episode(s))
                 kept_seeds.append(s)
             else:
                 dropped.append((s, f"{result.outcome.value}: {result.detail}".strip(": ")
