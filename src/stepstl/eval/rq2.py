@@ -318,10 +318,14 @@ def write_outputs(results: list[Rq2Trial], out: str | Path) -> dict[str, Path]:
 
 
 def figure(results: list[Rq2Trial], path: str | Path) -> Path | None:
-    """Top-down and side view of the first switching trial that switched (None if none)."""
+    """Top-down and side view of a switching trial that switched (one handed back if any;
+    None if none switched)."""
     from stepstl.errors import require_package
 
-    trial = next((r for r in results if r.arm == "switching" and r.switches and r.path), None)
+    switched = [r for r in results if r.arm == "switching" and r.switches and r.path]
+    # a trial that was handed back shows the whole mechanism; else the first that switched
+    trial = next((r for r in switched if any(s.get("why") == "hand_back" for s in r.switches)),
+                 switched[0] if switched else None)
     if trial is None:
         return None
     mpl = require_package("matplotlib", extra="sim", purpose="the RQ2 figure")
@@ -331,7 +335,7 @@ def figure(results: list[Rq2Trial], path: str | Path) -> Path | None:
 
     poses = load_scenario(SCENARIO).sample(trial.seed)
     alone = next((r for r in results if r.arm == "policy" and r.seed == trial.seed), None)
-    p = np.asarray(trial.path)
+    p = np.asarray(trial.path[:trial.steps])  # the episode, without the judge's lift after it
     ex = np.asarray(trial.executor_at[:len(p)])
     k0 = next(s["step"] for s in trial.switches if s.get("why") == "trigger")
     fig, (top, side) = plt.subplots(1, 2, figsize=(10, 4.6))
