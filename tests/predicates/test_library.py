@@ -300,12 +300,12 @@ def test_set_down_measures_the_object_bottom_above_its_resting_surface() -> None
     # held at a 6 cm carry height: 4.5 cm too high
     assert float(on_table.evaluate(_one((0.0, 0.3, table + half + 0.06), held="red_cube"),
                                    SCENE)) == pytest.approx(-0.045, abs=1e-9)
-    # not held: the object's own pose counts, with the landed tolerance (4 mm)
+    # not held: the object's own pose counts, with the landed tolerance (7 mm)
     assert float(on_table.evaluate(_one((0.0, 0.3, 0.3)), SCENE)) == pytest.approx(
-        0.004 - abs(cube.position[2] - half - table), abs=1e-9)
-    falling = SCENE.with_poses({"red_cube": type(cube.pose)((0.0, 0.3, table + half + 0.008))})
+        0.007 - abs(cube.position[2] - half - table), abs=1e-9)
+    falling = SCENE.with_poses({"red_cube": type(cube.pose)((0.0, 0.3, table + half + 0.012))})
     assert float(on_table.evaluate(_one((0.0, 0.3, 0.3)), falling)) == pytest.approx(
-        -0.004, abs=1e-9)  # let go of 8 mm up: not down yet
+        -0.005, abs=1e-9)  # let go of 12 mm up: not down yet
     bowl = SCENE.get("white_bowl")
     floor = bowl.position[2] - 0.5 * bowl.geometry.height + 0.005
     into = instance("set_down", object="red_cube", support="white_bowl", rest=0.005)

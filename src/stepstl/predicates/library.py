@@ -528,7 +528,10 @@ def set_down_level(scene: Scene, support: str | None, rest: float) -> float:
                   "support's bottom, m", 0.0),
         ParamSpec("height", "length", "largest gap (or overlap) between the held object's "
                   "bottom and the resting surface, m", 0.015),
-        ParamSpec("resting", "length", "the same once it is let go of: it has landed, m", 0.004),
+        ParamSpec("resting", "length", "the same once it is let go of: it has landed, m "
+                  "(7 mm: a camera's estimate of an object inside a tray or bowl is off by a "
+                  "few millimetres, and a floor plate's height is known to about as much)",
+                  0.007),
     ),
     ("ee_position", "held", "poses"),
 )

@@ -358,6 +358,8 @@ class MpcExecutor:
     #: ... and stops with the object's bottom this far above what it is set on, m (above the
     #: carry guard's 3 mm table clearance: the release then drops it a few millimetres)
     DESCENT_HOVER = 0.006
+    #: after letting go, the open jaws are centred on the object to this before rising, m
+    RETREAT_CENTRED = 0.004
     #: ... at most this fast, m/s, with this gain on the remaining planar error and height, 1/s
     DESCENT_SPEED = 0.06
     DESCENT_GAIN = 4.0
@@ -381,7 +383,17 @@ class MpcExecutor:
             # let go: retreat straight up until the fingertips clear what was set down (the
             # open jaws beside it would catch it on a sideways move, and hide it from a camera)
             tips = float(x[2]) - scene.platform.finger_depth
-            if tips < scene.get(m.moves).top + self.DEPART_CLEARANCE:
+            obj = scene.get(m.moves)
+            if tips < obj.top + self.DEPART_CLEARANCE:
+                # an object gripped off-centre sits against one open jaw: centre the jaws on
+                # it first, or that jaw drags it up and tips it over
+                d = np.asarray(obj.position[:2], float) - x[:2]
+                if float(np.linalg.norm(d)) > self.RETREAT_CENTRED:
+                    v = self.DESCENT_GAIN * d
+                    fast = float(np.linalg.norm(v))
+                    if fast > self.DESCENT_SPEED:
+                        v *= self.DESCENT_SPEED / fast
+                    return np.array([v[0], v[1], 0.0])
                 return np.array([0.0, 0.0, self.DESCENT_SPEED])
             self._descending = False
             return None
