@@ -66,3 +66,26 @@ def test_a_start_inside_a_keep_out_circle_is_reported_and_left_first() -> None:
     replanned = compile_plan(fixed, CATALOG, SCENE)
     assert start_violations(replanned, SCENE, at_home()) == []
     assert [c.kind for c in replanned.subtasks[1].clauses].count("avoid") == 1
+
+
+def test_a_ceiling_below_the_home_height_is_reported_and_the_plan_goes_down_first() -> None:
+    s = TaskSpec.model_validate({
+        "instruction": "put the red cube on the plate, never higher than 15 cm",
+        "subtasks": [{"skill": "pick", "params": {"object": "red_cube"}, "description": "pick"},
+                     {"skill": "place", "params": {"object": "red_cube", "reference": "plate"},
+                      "description": "place"}],
+        "constraints": [{"kind": "max_height", "height": "15 cm",
+                         "text": "never higher than 15 cm"}],
+    })
+    plan = compile_plan(s, CATALOG, SCENE)
+    found = start_violations(plan, SCENE, at_home())
+    home = SCENE.platform.home
+    assert [v.kind for v in found] == ["max_height"]
+    assert found[0].margin == pytest.approx(SCENE.platform.table_height + 0.15 - home[2])
+    fixed, _ = leave_start_zones(s, plan, SCENE, at_home(), CATALOG)
+    x, y, z = fixed.subtasks[0].params["point"]
+    assert (x, y) == pytest.approx(home[:2]) and z < SCENE.platform.table_height + 0.15
+    assert fixed.constraints == []
+    assert all(c.kind == "max_height" for sub in fixed.subtasks[1:] for c in sub.constraints)
+    replanned = compile_plan(fixed, CATALOG, SCENE)
+    assert start_violations(replanned, SCENE, at_home()) == []

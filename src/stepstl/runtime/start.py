@@ -2,11 +2,12 @@
 
 The robot starts where it is (the home pose after a reset). When that pose is already inside a
 zone an invariant of the first subtask keeps it out of (an ``avoid`` circle inflated by the
-margin and the palm, a ``safe_height`` clearance), every plan starts violated and the monitor
+margin and the palm, a ``safe_height`` clearance, a ``max_height`` ceiling below the home
+height), every plan starts violated and the monitor
 would report it at the first step. :func:`start_violations` finds those clauses before
 execution; :func:`leave_start_zones` returns the spec with a first move out of the zones
-(straight out of an avoided circle at the current height, or straight up over a safe-height
-zone, kept inside the workspace) and the violated task-wide constraints made local to every
+(straight out of an avoided circle at the current height, straight up over a safe-height
+zone, or straight down under a ceiling, kept inside the workspace) and the violated task-wide constraints made local to every
 subtask after that move, with their values unchanged (the user's distances stay the
 user's). Each change is recorded in ``spec.revisions``.
 """
@@ -27,7 +28,7 @@ from stepstl.world.scene import Scene
 from stepstl.world.state import RobotState
 
 #: Kinds of invariant clauses checked at the start state.
-CHECKED = ("avoid", "safe_height")
+CHECKED = ("avoid", "safe_height", "max_height")
 #: How far beyond a zone's edge the move out of it ends, m.
 BEYOND = 0.01
 
@@ -37,7 +38,7 @@ class StartViolation:
     """An invariant of the first subtask that the start state already breaks.
 
     Attributes:
-        kind: the clause kind (``avoid`` or ``safe_height``).
+        kind: the clause kind (``avoid``, ``safe_height`` or ``max_height``).
         source: the clause's JSON path in the spec (``$.constraints[j]`` for task-wide ones).
         channel: the predicate channel it reads.
         margin: the channel's value at the start state (negative), m.
@@ -57,7 +58,8 @@ class StartViolation:
 
 
 def start_violations(plan: Plan, scene: Scene, state: RobotState) -> list[StartViolation]:
-    """The ``avoid`` / ``safe_height`` clauses of the first subtask negative at ``state``."""
+    """The ``avoid`` / ``safe_height`` / ``max_height`` clauses of the first subtask negative at
+    ``state``."""
     if not plan.subtasks:
         return []
     sub = plan.subtasks[0]
@@ -102,6 +104,11 @@ def _exit_point(v: StartViolation, plan: Plan, scene: Scene,
             return x, y, z
         _, px, py = min(cands)
         return round(px, 4), round(py, 4), round(z, 4)
+    if inst.predicate == "below_height":
+        # max_height: straight down under the ceiling (the carried object's top under it too)
+        top = 0.5 * scene.get(state.held).geometry.height if state.held is not None else 0.0
+        down = scene.platform.table_height + float(inst.kwargs["height"]) - top - BEYOND
+        return round(x, 4), round(y, 4), round(max(min(z, down), lo[2]), 4)
     # safe_height: straight up, over everything listed below the gripper
     clearance = float(inst.kwargs["clearance"])
     tops = [scene.get(n).top for n in inst.kwargs["entities"]
