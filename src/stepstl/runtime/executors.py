@@ -533,7 +533,10 @@ class MpcExecutor:
         v = sense * np.array([-out[1], out[0]])
         if r < radius + 0.01:
             v = v + 0.5 * out
-        return self.DETOUR_SPEED * self.config.v_max * v / float(np.linalg.norm(v))
+        n = float(np.linalg.norm(v))
+        if n < 1e-9:  # exactly over the blocker's centre: no way round is defined, go +x
+            v, n = np.array([1.0, 0.0]), 1.0
+        return self.DETOUR_SPEED * self.config.v_max * v / n
 
     def _low(self, scene: Scene, state: RobotState, x: np.ndarray) -> bool:
         """Whether the lowest point carried (or the fingertips) is under 2 cm above the tops
