@@ -27,7 +27,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -182,11 +182,17 @@ class MPC:
         optimizer: overrides ``config.optimizer``.
         generator: random source for the optimizers; default ``torch.Generator`` seeded with
             ``config.seed`` at every :meth:`reset`.
+        problem: builds each solve's objective, called as
+            ``problem(dynamics, formula, signals, x0, past, H, cost)``; default
+            :class:`~stepstl.control.problem.Problem` (STL robustness). The cost baseline
+            passes :func:`stepstl.control.cost.cost_problem` (weighted terms, the formula only
+            names the recorded channels).
     """
 
     def __init__(self, dynamics: Dynamics, formula: Formula, signals: SignalFn,
                  config: MPCConfig = MPCConfig(), *, optimizer: Optimizer | None = None,
-                 generator: torch.Generator | None = None) -> None:
+                 generator: torch.Generator | None = None,
+                 problem: Callable[..., Problem] | None = None) -> None:
         if not isinstance(config, MPCConfig):
             raise ControlError(f"expected an MPCConfig, got {type(config).__name__}")
         if not isinstance(formula, Formula):
@@ -213,6 +219,7 @@ class MPC:
         self.signals = signals
         self.config = config
         self.optimizer = optimizer if optimizer is not None else make_optimizer(config)
+        self._problem = Problem if problem is None else problem
         self._user_generator = generator
         self.reset()
 
@@ -291,8 +298,8 @@ class MPC:
                 + ("" if arr.shape != (n,) else " with NaN or inf")
             )
         H = self._horizon()
-        problem = Problem(self.dynamics, self.formula, signals or self.signals, arr,
-                          self.past, H, self.config.cost)
+        problem = self._problem(self.dynamics, self.formula, signals or self.signals, arr,
+                                self.past, H, self.config.cost)
         if init is not None:
             start = np.asarray(init, dtype=np.float64)
             if start.shape != (H, self.dynamics.action_dim) or not np.isfinite(start).all():

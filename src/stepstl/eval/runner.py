@@ -41,14 +41,16 @@ class TrialKey:
 def trial_plan(tasks: Iterable[Task], arms: Iterable[str], trials: int, seed: int = 0
                ) -> list[TrialKey]:
     """Every (task, arm, seed) with seeds ``seed .. seed + trials - 1`` (the same layouts for
-    every arm of a task)."""
+    every arm of a task), seed-major: every task's first seed comes before any task's second,
+    so a run stopped part-way has about the same N for every task."""
     arms = tuple(arms)
     bad = [a for a in arms if a not in ARMS]
     if bad:
         raise EvalError(f"unknown arm(s) {', '.join(bad)}; expected some of {', '.join(ARMS)}")
     if trials < 1:
         raise EvalError(f"--trials must be >= 1, got {trials}")
-    return [TrialKey(t, a, seed + i) for t in tasks for i in range(trials) for a in arms]
+    tasks = tuple(tasks)
+    return [TrialKey(t, a, seed + i) for i in range(trials) for t in tasks for a in arms]
 
 
 def read_results(path: str | Path) -> list[TrialResult]:

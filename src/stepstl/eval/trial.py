@@ -14,6 +14,12 @@ Arms:
   ``max_recalls``.
 - ``stl-norecall``: the same first plan, no recall (a violation ends the episode): what the
   feedback loop adds.
+- ``cost``: the VLM-MPC-Cost baseline (:mod:`stepstl.runtime.cost`): the same spec from the
+  same planner, compiled to weighted cost terms over the same predicates
+  (:mod:`stepstl.compiler.cost`), executed by the same MPC executor minimizing that cost, and
+  recalled when the failure cost crosses its threshold, with only the scalar cost and the
+  scene snapshot as feedback.
+- ``cost-norecall``: the baseline's first plan without recall.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from typing import Any
 
 from stepstl.eval.tasks import Task
 
-ARMS = ("stl", "stl-norecall")
+ARMS = ("stl", "stl-norecall", "cost", "cost-norecall")
 SETTLE_S = 1.0  #: seconds the arm holds still, gripper open, after the episode (recorded)
 
 
@@ -152,13 +158,26 @@ def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str
     folder = None if out is None else Path(out)
     if folder is not None:
         folder.mkdir(parents=True, exist_ok=True)
-    recalls = task.max_recalls if arm == "stl" else 0
-    config = RunConfig(history_path=None if folder is None else folder / "history.jsonl",
-                       overwrite=True, max_recalls=recalls)
-    replanner = Replanner(planner, request, spec) if recalls else None
+    recalls = 0 if arm.endswith("-norecall") else task.max_recalls
+    history = None if folder is None else folder / "history.jsonl"
     budget = task.time_budget
-    episode = run(plan, recorder, {"mpc": MpcExecutor(dt=plan.dt)}, config=config, seed=seed,
-                  reset=False, recall=replanner, stop=lambda: env.time > budget)
+    if arm.startswith("cost"):
+        from stepstl.runtime import default_supervisors
+        from stepstl.runtime.cost import CostMpcExecutor, CostReplanner, CostSupervisor
+
+        config = RunConfig(history_path=history, overwrite=True, max_recalls=recalls,
+                           clause_recall=False, completion="reached")
+        supervisor = CostSupervisor(default_supervisors(config))
+        replanner = (CostReplanner(planner, request, spec, supervisor=supervisor)
+                     if recalls else None)
+        episode = run(plan, recorder, {"mpc": CostMpcExecutor(dt=plan.dt)}, config=config,
+                      seed=seed, reset=False, recall=replanner, supervisors=[supervisor],
+                      stop=lambda: env.time > budget)
+    else:
+        config = RunConfig(history_path=history, overwrite=True, max_recalls=recalls)
+        replanner = Replanner(planner, request, spec) if recalls else None
+        episode = run(plan, recorder, {"mpc": MpcExecutor(dt=plan.dt)}, config=config,
+                      seed=seed, reset=False, recall=replanner, stop=lambda: env.time > budget)
     hold = np.array([0.0, 0.0, 0.0, 0.0, 0.084])
     for _ in range(round(SETTLE_S / env.config.dt)):
         recorder.step(hold)

@@ -11,7 +11,7 @@ from stepstl.errors import RuntimeLoopError
 #: What the loop does when a subtask completes: advance, or hand to the recall handler.
 ON_SATISFIED = ("next", "replan")
 #: When a subtask counts as complete (see :class:`RunConfig`).
-COMPLETION = ("goal", "formula")
+COMPLETION = ("goal", "formula", "reached")
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,13 @@ class RunConfig:
         completion: ``"goal"`` -- the subtask is complete once every goal clause is satisfied
             (rho_lo > 0) and no clause is violated: safety windows (``G``) still open do not hold
             the robot back; ``"formula"`` -- only once the whole subtask formula is satisfied,
-            which for a ``G[0,b]`` clause means after ``b`` steps.
+            which for a ``G[0,b]`` clause means after ``b`` steps; ``"reached"`` -- once every
+            goal clause's body without its temporal operators holds at the current sample (the
+            cost baseline, which has no windows: :mod:`stepstl.compiler.cost`).
+        clause_recall: a violated clause of the active subtask recalls (default). False: the
+            clause monitors still record robustness and decide completion, but only a
+            supervisor's check (the cost baseline's :class:`~stepstl.runtime.cost.CostSupervisor`)
+            or a timeout recalls.
         max_recalls: recalls after a violation or timeout that are put to the handler; the one
             after that fails the episode whatever a handler would say.
         settle_speed: objects are at rest below this speed, m/s. The task is done only once
@@ -72,6 +78,7 @@ class RunConfig:
     disturb_threshold: float = 0.01
     keep_goals: bool = True
     undisturbed: bool = True
+    clause_recall: bool = True
 
     def __post_init__(self) -> None:
         self._history_seconds()  # a bad duration is refused here, not at the first recall
@@ -98,7 +105,7 @@ class RunConfig:
                 f"RunConfig.completion must be one of {', '.join(map(repr, COMPLETION))}, "
                 f"got {self.completion!r}"
             )
-        for name in ("overwrite", "keep_goals", "undisturbed"):
+        for name in ("overwrite", "keep_goals", "undisturbed", "clause_recall"):
             if not isinstance(getattr(self, name), bool):
                 raise RuntimeLoopError(
                     f"RunConfig.{name} must be True or False, got {getattr(self, name)!r}"

@@ -282,7 +282,17 @@ class ActiveSubtask:
         bad = [i for i, v in enumerate(self.verdicts) if v.status is Status.VIOLATED]
         return min(bad, key=lambda i: self.verdicts[i].rho_hi) if bad else None
 
-    def complete(self, mode: str) -> bool:
+    def complete(self, mode: str, z: Mapping[str, float] | None = None) -> bool:
+        if mode == "reached" and self.goals and z is not None:
+            from stepstl.compiler.cost import atemporal
+
+            for i in self.goals:
+                body = atemporal(self.parts[i])
+                names = sorted(body.signals())
+                if not names or float(robustness(body, {n: np.asarray([z[n]], float)
+                                                       for n in names})) <= 0.0:
+                    return False
+            return True
         if mode == "formula" or not self.goals:
             return self.whole_verdict.status is Status.SATISFIED
         return all(self.verdicts[i].status is Status.SATISFIED for i in self.goals)
@@ -477,11 +487,11 @@ class EpisodeRunner:
             self.note(EventKind.VIOLATION, fb.text(), {"label": fb.label, "margin": fb.margin,
                                                        "invariant": True})
             return _Ending(SubtaskStatus.VIOLATED, fb)
-        if bad is not None:
+        if bad is not None and cfg.clause_recall:
             fb = self.clause_feedback(Reason.VIOLATION, bad, s)
             self.note(EventKind.VIOLATION, fb.text(), {"label": fb.label, "margin": fb.margin})
             return _Ending(SubtaskStatus.VIOLATED, fb)
-        if a.complete(cfg.completion):
+        if a.complete(cfg.completion, s.z):
             self.note(EventKind.COMPLETION, f"completed {a.subtask.description}",
                       {"robustness": a.trace_robustness()[0]})
             return _Ending(SubtaskStatus.COMPLETED)
