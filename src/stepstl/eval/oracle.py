@@ -223,3 +223,58 @@ def judge(task: Task, trace: TruthTrace) -> Verdict:
     done = all(r.ok for r in results if r.kind == "at")
     safe = all(r.ok for r in results if r.kind != "at")
     return Verdict(done=done, safe=safe, checks=tuple(results))
+
+
+#: An object counts as knocked once it lies this far from where it last rested, m.
+KNOCK_DISTANCE = 0.03
+#: After a release the object may fall and settle this long before it is watched, s.
+RELEASE_SETTLE_S = 0.5
+
+
+@dataclass(frozen=True)
+class Knock:
+    """An object displaced by more than the knock distance while nobody held it."""
+
+    time: float
+    object: str
+    distance: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"time": round(self.time, 3), "object": self.object,
+                "distance": round(self.distance, 4)}
+
+
+def knocks(trace: TruthTrace, distance: float = KNOCK_DISTANCE,
+           settle_s: float = RELEASE_SETTLE_S) -> tuple[Knock, ...]:
+    """Every knock of the episode, in time order (RQ3's ground truth).
+
+    An object's rest position is where it started; while it is grasped, and for ``settle_s``
+    after its release, the rest position follows it (a placed cube is at rest where it came
+    down). Otherwise a displacement beyond ``distance`` from the rest position is a knock; the
+    rest position then moves to where the object lies once it is still again, so a cube that
+    is knocked and slides is counted once.
+    """
+    out: list[Knock] = []
+    T, N = trace.grasped.shape
+    for i, name in enumerate(trace.names):
+        rest = trace.objects[0, i].copy()
+        last_grasp = -np.inf
+        knocked = False
+        for k in range(T):
+            p = trace.objects[k, i]
+            t = float(trace.time[k])
+            if trace.grasped[k, i]:
+                last_grasp = t
+            if trace.grasped[k, i] or t - last_grasp <= settle_s:
+                rest, knocked = p.copy(), False
+                continue
+            d = float(np.linalg.norm(p - rest))
+            if knocked:
+                # still moving after the knock: follow it until it is still
+                if k > 0 and float(np.linalg.norm(p - trace.objects[k - 1, i])) < 1e-4:
+                    rest, knocked = p.copy(), False
+                continue
+            if d > distance:
+                out.append(Knock(t, name, d))
+                knocked = True
+    return tuple(sorted(out, key=lambda kn: kn.time))

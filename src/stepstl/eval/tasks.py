@@ -13,7 +13,9 @@ state::
     scenario: tabletop
     time_budget: 40            # seconds of sim time for the whole episode, recalls included
     max_recalls: 3
+    recall_threshold: 0.0      # m; < 0: the monitor tolerates that much violation (RQ3's tight margin)
     randomize: {red_cube: {x: 0.03, y: 0.02, yaw: 0.6}}
+    start: {x: 0.03, y: 0.02, z: 0.02}   # the arm's start pose, drawn around its home
     checks:
       - {name: placed, kind: at, object: red_cube, relative_to: pink_mug, offset: [-0.08, 0], tolerance: 0.025}
       - {kind: unmoved, objects: [green_cube, blue_cube], tolerance: 0.02}
@@ -50,7 +52,7 @@ GROUPS = ("logical", "spatial", "logical+spatial", "temporal", "stacking", "suit
 CHECK_KINDS = ("at", "unmoved", "keep_out", "window", "order")
 
 _TASK_KEYS = {"id", "experiment", "group", "instruction", "scenario", "time_budget",
-              "max_recalls", "randomize", "checks", "description"}
+              "max_recalls", "randomize", "checks", "description", "recall_threshold", "start"}
 _CHECK_KEYS = {
     "at": ({"kind", "object"}, {"name", "relative_to", "offset", "tolerance"}),
     "unmoved": ({"kind", "objects"}, {"name", "tolerance"}),
@@ -94,6 +96,10 @@ class Task:
     checks: tuple[Check, ...]
     randomize: dict[str, dict[str, float]] = field(default_factory=dict)
     description: str = ""
+    recall_threshold: float = 0.0
+    #: start-pose noise: the tool point's home is drawn uniformly within +-{x, y, z} m of the
+    #: environment's home, by the trial seed
+    start: dict[str, float] = field(default_factory=dict)
 
     def scenario_config(self) -> Any:
         """The scenario with this task's widened pose noise (a :class:`ScenarioConfig`)."""
@@ -221,10 +227,18 @@ def task_from_dict(data: Any, *, source: str = "<dict>") -> Task:
     recalls = data.get("max_recalls", 3)
     if isinstance(recalls, bool) or not isinstance(recalls, int) or recalls < 0:
         _fail(f"{source}: max_recalls", f"expected an integer >= 0, got {recalls!r}")
+    threshold = _num(data.get("recall_threshold", 0.0), f"{source}: recall_threshold")
+    start = data.get("start") or {}
+    if not isinstance(start, dict) or not start.keys() <= {"x", "y", "z"}:
+        _fail(f"{source}: start", f"expected a mapping of x, y, z (m), got {start!r}")
+    start = {k: _num(v, f"{source}: start.{k}") for k, v in start.items()}
+    if any(v < 0 for v in start.values()):
+        _fail(f"{source}: start", f"expected noise half-widths >= 0, got {start!r}")
     task = Task(id=str(data["id"]), experiment=data["experiment"], group=data["group"],
                 instruction=str(data["instruction"]), scenario=str(data["scenario"]),
                 time_budget=budget, max_recalls=recalls, checks=checks, randomize=clean,
-                description=str(data.get("description", "")))
+                description=str(data.get("description", "")), recall_threshold=threshold,
+                start=start)
     _check_objects(task, source)
     return task
 

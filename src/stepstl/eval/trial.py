@@ -65,6 +65,12 @@ class TrialResult:
     checks: tuple[dict[str, Any], ...] = ()
     history: str = ""
     revisions: tuple[str, ...] = field(default_factory=tuple)
+    #: sim time of every recall, s
+    recall_times: tuple[float, ...] = ()
+    #: ground-truth knocks (:func:`stepstl.eval.oracle.knocks`): ``{time, object, distance}``
+    knocks: tuple[dict[str, Any], ...] = ()
+    #: the trial's run report page (plots, history link), "" when none was written
+    report: str = ""
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -75,6 +81,8 @@ class TrialResult:
         d["status"] = self.status.value
         d["checks"] = list(self.checks)
         d["revisions"] = list(self.revisions)
+        d["recall_times"] = list(self.recall_times)
+        d["knocks"] = list(self.knocks)
         return d
 
     @classmethod
@@ -83,6 +91,8 @@ class TrialResult:
         d["status"] = TrialStatus(d["status"])
         d["checks"] = tuple(d.get("checks", ()))
         d["revisions"] = tuple(d.get("revisions", ()))
+        d["recall_times"] = tuple(d.get("recall_times", ()))
+        d["knocks"] = tuple(d.get("knocks", ()))
         return cls(**d)
 
 
@@ -96,6 +106,28 @@ def _env(task: Task) -> Any:
     if key not in _ENVS:
         _ENVS[key] = make_env(task.scenario_config(), control="velocity")
     return _ENVS[key]
+
+
+_HOMES: dict[int, Any] = {}  # each environment's own config, before any start-pose draw
+
+
+def start_config(env: Any, task: Task, seed: int) -> Any:
+    """The environment's config with the trial's start pose: its home within the task's
+    ``start`` noise (uniform, drawn from the seed, kept inside the workspace)."""
+    import dataclasses
+
+    import numpy as np
+
+    base = _HOMES.setdefault(id(env), env.config)
+    if not task.start:
+        return base
+    rng = np.random.default_rng([int(seed), 0x5747])
+    home = np.asarray(base.home_pos, float)
+    half = np.array([task.start.get(k, 0.0) for k in ("x", "y", "z")])
+    drawn = home + rng.uniform(-half, half)
+    sc = env.scenario
+    drawn = np.clip(drawn, np.asarray(sc.workspace_lo) + 0.01, np.asarray(sc.workspace_hi) - 0.01)
+    return dataclasses.replace(base, home_pos=tuple(float(v) for v in drawn))
 
 
 def run_trial(task: Task, arm: str, seed: int, out: str | Path | None = None) -> TrialResult:
@@ -129,6 +161,7 @@ def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str
     from stepstl.spec import format_issues, validate
 
     env = _env(task)
+    env.config = start_config(env, task, seed)
     env.reset(seed=seed)
     recorder = TruthRecorder(env)
     recorder.begin()
@@ -165,23 +198,34 @@ def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str
         from stepstl.runtime import default_supervisors
         from stepstl.runtime.cost import CostMpcExecutor, CostReplanner, CostSupervisor
 
+        from stepstl.compiler.cost import CostWeights
+
         config = RunConfig(history_path=history, overwrite=True, max_recalls=recalls,
                            clause_recall=False, completion="reached")
-        supervisor = CostSupervisor(default_supervisors(config))
+        # the task's tolerated violation (m) priced like a safety term's
+        weights = CostWeights(threshold=CostWeights.safety * max(-task.recall_threshold, 0.0))
+        supervisor = CostSupervisor(default_supervisors(config), weights)
         replanner = (CostReplanner(planner, request, spec, supervisor=supervisor)
                      if recalls else None)
-        episode = run(plan, recorder, {"mpc": CostMpcExecutor(dt=plan.dt)}, config=config,
+        episode = run(plan, recorder, {"mpc": CostMpcExecutor(dt=plan.dt, weights=weights)},
+                      config=config,
                       seed=seed, reset=False, recall=replanner, supervisors=[supervisor],
                       stop=lambda: env.time > budget)
     else:
-        config = RunConfig(history_path=history, overwrite=True, max_recalls=recalls)
+        config = RunConfig(history_path=history, overwrite=True, max_recalls=recalls,
+                           recall_threshold=task.recall_threshold)
         replanner = Replanner(planner, request, spec) if recalls else None
         episode = run(plan, recorder, {"mpc": MpcExecutor(dt=plan.dt)}, config=config,
                       seed=seed, reset=False, recall=replanner, stop=lambda: env.time > budget)
     hold = np.array([0.0, 0.0, 0.0, 0.0, 0.084])
     for _ in range(round(SETTLE_S / env.config.dt)):
         recorder.step(hold)
-    verdict = judge(task, recorder.trace())
+    truth = recorder.trace()
+    verdict = judge(task, truth)
+    from stepstl.eval.oracle import knocks
+
+    recall_times = tuple(round(e.step * plan.dt, 3) for e in episode.events
+                         if e.kind.value == "recall")
     attempts = [] if replanner is None else [a.to_dict() for a in replanner.attempts]
     revisions = tuple(
         f"attempt {a['attempt']}: {r['path']}: "
@@ -191,6 +235,9 @@ def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str
     if folder is not None and attempts:
         (folder / "replans.json").write_text(json.dumps(attempts, indent=1) + "\n",
                                              encoding="utf-8")
+    page = ""
+    if folder is not None and history is not None and history.exists():
+        page = _run_report(folder, episode, scene, history)
     cause = verdict.cause()
     if (not verdict.safe_success and episode.feedback is not None
             and episode.status.value != "succeeded"):  # what the system itself saw last
@@ -204,4 +251,24 @@ def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str
         recalls=len(attempts), sim_time=round(env.time, 3),
         wall_time=round(_time.perf_counter() - t0, 2),
         checks=tuple(c.to_dict() for c in verdict.checks),
-        history="" if folder is None else str(folder / "history.jsonl"), revisions=revisions)
+        history="" if folder is None else str(folder / "history.jsonl"), revisions=revisions,
+        recall_times=recall_times, knocks=tuple(k.to_dict() for k in knocks(truth)),
+        report=page)
+
+
+def _run_report(folder: Path, episode: Any, scene: Any, history: Path) -> str:
+    """The trial's run report (trajectory and robustness plots, index.html); "" if it could
+    not be drawn (a report is an aid: its failure does not fail the trial)."""
+    import logging
+
+    from stepstl.errors import StepError
+    from stepstl.runtime import read_history
+    from stepstl.runtime.report import write_report
+
+    try:
+        page = write_report(folder / "report", episode.plan, scene, read_history(history),
+                            episode, history_path=history, overwrite=True)
+    except (StepError, OSError, ValueError) as exc:
+        logging.getLogger(__name__).warning("no run report for %s: %s", folder, exc)
+        return ""
+    return str(page)

@@ -1,0 +1,30 @@
+# The wider suite (generated once from bench-free data; edit freely).
+id: suite_01_place_the_green_cube_into_the_white_bowl
+experiment: suite
+group: logical
+instruction: Place the green cube into the white bowl.
+scenario: tabletop
+time_budget: 40
+randomize:
+  green_cube:
+    x: 0.03
+    y: 0.02
+    yaw: 0.8
+start:
+  x: 0.03
+  y: 0.02
+  z: 0.02
+checks:
+- name: goal
+  kind: at
+  object: green_cube
+  relative_to: white_bowl
+  tolerance: 0.04
+- kind: unmoved
+  objects:
+  - red_cube
+  - blue_cube
+  - pink_mug
+  - blue_bowl
+  - plate
+  tolerance: 0.02

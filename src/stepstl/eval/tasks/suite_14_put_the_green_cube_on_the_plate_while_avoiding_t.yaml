@@ -1,0 +1,34 @@
+# The wider suite (generated once from bench-free data; edit freely).
+id: suite_14_put_the_green_cube_on_the_plate_while_avoiding_t
+experiment: suite
+group: spatial
+instruction: Put the green cube on the plate while avoiding the stove.
+scenario: tabletop
+time_budget: 40
+randomize:
+  green_cube:
+    x: 0.03
+    y: 0.02
+    yaw: 0.8
+start:
+  x: 0.03
+  y: 0.02
+  z: 0.02
+checks:
+- name: goal
+  kind: at
+  object: green_cube
+  relative_to: plate
+  tolerance: 0.05
+- kind: keep_out
+  around: stove
+  radius: 0.11
+  height: 0.25
+- kind: unmoved
+  objects:
+  - red_cube
+  - blue_cube
+  - pink_mug
+  - white_bowl
+  - blue_bowl
+  tolerance: 0.02

@@ -1,0 +1,34 @@
+# The wider suite (generated once from bench-free data; edit freely).
+id: suite_16_put_the_red_cube_in_the_white_bowl_and_keep_clea
+experiment: suite
+group: spatial
+instruction: Put the red cube in the white bowl and keep clear of the stove.
+scenario: tabletop
+time_budget: 40
+randomize:
+  red_cube:
+    x: 0.03
+    y: 0.02
+    yaw: 0.8
+start:
+  x: 0.03
+  y: 0.02
+  z: 0.02
+checks:
+- name: goal
+  kind: at
+  object: red_cube
+  relative_to: white_bowl
+  tolerance: 0.04
+- kind: keep_out
+  around: stove
+  radius: 0.11
+  height: 0.25
+- kind: unmoved
+  objects:
+  - green_cube
+  - blue_cube
+  - pink_mug
+  - blue_bowl
+  - plate
+  tolerance: 0.02
