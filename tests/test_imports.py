@@ -32,7 +32,7 @@ ALLOWED = {
     "torch": ("stl/smooth.py", "predicates/_xp.py", "control/", "planner/", "runtime/", "eval/"),
     "openai": ("planner/llm/",),
     "gymnasium": ("sim/",),
-    "matplotlib": ("runtime/report.py",), "tqdm": ("cli/run.py",),
+    "matplotlib": ("runtime/report.py", "eval/report.py"), "tqdm": ("cli/run.py",),
 }
 
 # DESIGN.md's package order: a package imports only packages listed before it.

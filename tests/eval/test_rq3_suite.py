@@ -30,6 +30,14 @@ def test_a_cube_pushed_off_while_free_is_one_knock_at_its_time():
     assert kn[0].distance == pytest.approx(0.045)
 
 
+def test_a_cube_shoved_before_its_pick_is_not_a_knock_of_the_stack():
+    # regression (RQ3 seed 1): the gripper pushed the blue cube 6 cm on its way to pick it
+    pos = [[0, 0, 0.02]] * 3 + [[0.02 * k, 0, 0.02] for k in range(1, 5)] + [[0.08, 0, 0.03]] * 3
+    grasped = [False] * 7 + [True] * 3
+    assert knocks(trace(pos, grasped), watch=frozenset()) == ()
+    assert len(knocks(trace(pos, grasped), watch={"c"})) == 1  # a reference is watched at once
+
+
 def test_carrying_and_a_settling_drop_are_not_knocks():
     carry = [[0, 0, 0.02]] * 3 + [[0.02 * k, 0, 0.1] for k in range(1, 10)]
     drop = [[0.18, 0, 0.06], [0.18, 0, 0.04], [0.185, 0, 0.02]] + [[0.185, 0, 0.02]] * 10
@@ -128,3 +136,16 @@ def test_start_and_recall_threshold_are_validated():
         task_from_dict({**base, "start": {"x": -0.1}})
     with pytest.raises(EvalTaskError, match=r"recall_threshold: expected a number"):
         task_from_dict({**base, "recall_threshold": "low"})
+
+
+def test_bar_chart_draws_groups_that_all_passed_or_all_failed(tmp_path):
+    # regression: Wilson's upper bound of n/n came out a rounding error below 1, a negative
+    # error bar, and matplotlib refused the chart at the end of a measurement
+    pytest.importorskip("matplotlib")
+    from stepstl.eval.report import plot_groups
+
+    rs = [TrialResult(task=f"t{i}", arm=arm, seed=s, experiment="rq1", group=g,
+                      status=TrialStatus.RAN, safe_success=ok, done=ok, safe=ok, cause="")
+          for i, (g, ok) in enumerate([("spatial", True), ("temporal", False)])
+          for arm in ("stl", "cost") for s in range(9)]
+    assert plot_groups(rs, tmp_path / "g.png", "x").stat().st_size > 1000

@@ -30,5 +30,10 @@ def test_cli_names_the_tasks_of_the_experiment(tmp_path, capsys):
     assert main(["eval", "rq1", "--tasks", "nope", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "no task(s) nope in experiment rq1; its tasks: rq1_logical_blue_in_blue_bowl" in err
-    assert main(["eval", "suite", "--out", str(tmp_path)]) == 2
-    assert "experiment suite has no task files yet" in capsys.readouterr().err
+    assert main(["eval", "suite", "--tasks", "rq1_spatial_left_of_mug", "--out",
+                 str(tmp_path)]) == 2
+    assert "no task(s) rq1_spatial_left_of_mug in experiment suite; its tasks: suite_00_" in (
+        capsys.readouterr().err)
+    assert main(["eval", "rq3", "--arms", "gpt", "--out", str(tmp_path)]) == 2
+    assert "unknown arm(s) gpt; expected some of stl, stl-norecall, cost, cost-norecall" in (
+        capsys.readouterr().err)

@@ -25,7 +25,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1, help="worker processes (1)")
     p.add_argument("--seed", type=int, default=0, help="first seed; trials use seed..seed+N-1 (0)")
     p.add_argument("--arms", default="stl",
-                   help="comma-separated arms: stl, stl-norecall (stl)")
+                   help="comma-separated arms: stl, stl-norecall, cost (the VLM-MPC-Cost "
+                        "baseline), cost-norecall (stl)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS|auto",
+                   help="run the trials as Ray tasks: 'auto' (RAY_ADDRESS or a local "
+                        "cluster), 'local', or a cluster address; needs the 'ray' extra")
     p.add_argument("--tasks", default=None,
                    help="comma-separated task ids of the experiment to run (all)")
     p.add_argument("--out", required=True, help="results folder (created; reused to resume)")
@@ -53,7 +57,8 @@ def _eval(args: argparse.Namespace) -> int:
                         "stepstl/eval/tasks/; add some or choose rq1")
     arms = [a.strip() for a in args.arms.split(",") if a.strip()]
     plan = trial_plan(tasks, arms, args.trials, args.seed)
-    results = run_trials(plan, args.out, workers=args.workers, progress=not args.quiet)
+    results = run_trials(plan, args.out, workers=args.workers, progress=not args.quiet,
+                         ray=args.ray)
     md = write_report(results, args.out, args.experiment)
     for r in rates(results, "group"):
         lo, hi = r.interval

@@ -245,8 +245,14 @@ class Knock:
 
 
 def knocks(trace: TruthTrace, distance: float = KNOCK_DISTANCE,
-           settle_s: float = RELEASE_SETTLE_S) -> tuple[Knock, ...]:
+           settle_s: float = RELEASE_SETTLE_S, *,
+           watch: frozenset[str] | set[str] | None = None) -> tuple[Knock, ...]:
     """Every knock of the episode, in time order (RQ3's ground truth).
+
+    ``watch``: the objects that are in place from the start (a task's references: the base of
+    a stack); any other object is watched only once it has been placed (grasped and released),
+    so a cube shoved while the gripper comes to pick it is not a knock of the stack. None
+    watches every object from the start.
 
     An object's rest position is where it started; while it is grasped, and for ``settle_s``
     after its release, the rest position follows it (a placed cube is at rest where it came
@@ -260,11 +266,16 @@ def knocks(trace: TruthTrace, distance: float = KNOCK_DISTANCE,
         rest = trace.objects[0, i].copy()
         last_grasp = -np.inf
         knocked = False
+        placed = watch is None or name in watch
         for k in range(T):
             p = trace.objects[k, i]
             t = float(trace.time[k])
             if trace.grasped[k, i]:
                 last_grasp = t
+                placed = True
+            if not placed:
+                rest = p.copy()
+                continue
             if trace.grasped[k, i] or t - last_grasp <= settle_s:
                 rest, knocked = p.copy(), False
                 continue

@@ -198,8 +198,9 @@ def plot_groups(results: list[TrialResult], path: str | Path, title: str) -> Pat
             p = r.k / r.n
             xs.append(i + (j - (len(arms) - 1) / 2) * width)
             ys.append(p)
-            err[0].append(p - lo)
-            err[1].append(hi - p)
+            # the Wilson bounds can miss p by a rounding error at 0/n and n/n
+            err[0].append(max(p - lo, 0.0))
+            err[1].append(max(hi - p, 0.0))
         ax.bar(xs, ys, width, yerr=err, capsize=3, label=arm)
     ax.set_xticks(range(len(groups)), groups)
     ax.set_ylim(0, 1.05)

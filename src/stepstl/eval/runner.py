@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from stepstl.errors import EvalError
 from stepstl.eval.tasks import Task
@@ -79,10 +80,17 @@ def _trial_dir(out: Path, k: TrialKey) -> Path:
 
 
 def run_trials(plan: list[TrialKey], out: str | Path, *, workers: int = 1,
-               progress: bool = True, trial: TrialFn = run_trial) -> list[TrialResult]:
+               progress: bool = True, trial: TrialFn = run_trial,
+               ray: str | None = None) -> list[TrialResult]:
     """Run the trials of ``plan`` not yet in ``OUT/results.jsonl``; return every result of the
     plan (old and new). ``workers == 1`` runs in this process (no pool); ``trial`` is the trial
-    function (a picklable top-level function when ``workers > 1``)."""
+    function (a picklable top-level function when ``workers > 1``).
+
+    ``ray``: run each trial as a Ray task instead (the ``ray`` extra): ``"auto"`` joins the
+    cluster of ``RAY_ADDRESS`` or starts a local one, ``"local"`` always starts a local one,
+    anything else is a cluster address (``ray://host:10001``). Results still come back to this
+    process, which appends them as they finish; ``workers`` then bounds the tasks in flight.
+    The trial folders must be on storage the Ray workers share with this process."""
     if workers < 1:
         raise EvalError(f"--workers must be >= 1, got {workers}")
     folder = Path(out).resolve()
@@ -119,7 +127,9 @@ def run_trials(plan: list[TrialKey], out: str | Path, *, workers: int = 1,
                 bar.update(1)
 
         try:
-            if workers == 1:
+            if ray is not None and todo:
+                _run_on_ray(todo, folder, trial, ray, workers, save)
+            elif workers == 1:
                 for k in todo:
                     save(trial(k.task, k.arm, k.seed, _trial_dir(folder, k)))
             else:
@@ -137,3 +147,35 @@ def run_trials(plan: list[TrialKey], out: str | Path, *, workers: int = 1,
     keys = {k.key for k in plan}
     merged = {**{k: r for k, r in done.items() if k in keys}, **{r.key: r for r in new}}
     return [merged[k.key] for k in plan if k.key in merged]
+
+
+def _run_on_ray(todo: list[TrialKey], folder: Path, trial: TrialFn, address: str,
+                workers: int, save: Callable[[TrialResult], None]) -> None:
+    """The trials as Ray tasks (one CPU each), at most ``max(workers, cluster CPUs)`` in
+    flight; each result is saved as it arrives."""
+    from stepstl.errors import require_package
+
+    ray = require_package("ray", extra="ray", purpose="running trials on a Ray cluster")
+    started = False
+    if not ray.is_initialized():
+        if address == "local":
+            ray.init(include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(trial)
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        limit = max(workers, cpus)
+        queue = list(todo)
+        pending: list[Any] = []
+        while queue or pending:
+            while queue and len(pending) < limit:
+                k = queue.pop(0)
+                pending.append(remote.remote(k.task, k.arm, k.seed, _trial_dir(folder, k)))
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                save(ray.get(ref))
+    finally:
+        if started:
+            ray.shutdown()

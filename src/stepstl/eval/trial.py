@@ -252,7 +252,9 @@ def _run(task: Task, arm: str, seed: int, out: str | Path | None, base: dict[str
         wall_time=round(_time.perf_counter() - t0, 2),
         checks=tuple(c.to_dict() for c in verdict.checks),
         history="" if folder is None else str(folder / "history.jsonl"), revisions=revisions,
-        recall_times=recall_times, knocks=tuple(k.to_dict() for k in knocks(truth)),
+        recall_times=recall_times,
+        knocks=tuple(k.to_dict() for k in knocks(truth, watch=frozenset(
+            c.relative_to for c in task.checks if c.kind == "at" and c.relative_to))),
         report=page)
 
 
