@@ -33,7 +33,7 @@ ALLOWED = {
               "policy/model.py", "policy/train.py", "policy/executor.py"),
     "openai": ("planner/llm/",),
     "gymnasium": ("sim/",),
-    "matplotlib": ("runtime/report.py",), "tqdm": ("cli/run.py",),
+    "matplotlib": ("runtime/report.py", "eval/report.py"), "tqdm": ("cli/run.py",),
 }
 
 # DESIGN.md's package order: a package imports only packages listed before it.
