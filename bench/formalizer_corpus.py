@@ -141,11 +141,15 @@ def main() -> None:
     seen |= {e.instruction for e in heldout2_all}
     heldout3 = [e for e in heldout3_all if e.instruction not in seen]
     dropped += [e.id for e in heldout3_all if e.instruction in seen]
+    heldout4_all = load("heldout4")
+    seen |= {e.instruction for e in heldout3_all}
+    heldout4 = [e for e in heldout4_all if e.instruction not in seen]
+    dropped += [e.id for e in heldout4_all if e.instruction in seen]
     t0 = time.perf_counter()
     draft(PlanRequest(tuned[0].instruction, scene_map[tuned[0].scene]))
     cold = time.perf_counter() - t0
     t0 = time.perf_counter()
-    for e in tuned + heldout + heldout2 + heldout3:  # warm-up
+    for e in tuned + heldout + heldout2 + heldout3 + heldout4:  # warm-up
         try:
             draft(PlanRequest(e.instruction, scene_map[e.scene]))
         except StepError:
@@ -154,12 +158,14 @@ def main() -> None:
     results = {"tuned": score(tuned, scene_map, args.repeats),
                "heldout": score(heldout, scene_map, args.repeats),
                "heldout2": score(heldout2, scene_map, args.repeats),
-               "heldout3": score(heldout3, scene_map, args.repeats)}
+               "heldout3": score(heldout3, scene_map, args.repeats),
+               "heldout4": score(heldout4, scene_map, args.repeats)}
     print(f"first instruction of the process (lemminflect tables, pattern compiles): "
-          f"{cold * 1e3:.0f} ms; warm-up pass over {len(tuned) + len(heldout) + len(heldout2) + len(heldout3)} instructions: "
+          f"{cold * 1e3:.0f} ms; warm-up pass over {len(tuned) + len(heldout) + len(heldout2) + len(heldout3) + len(heldout4)} instructions: "
           f"{warm:.2f} s")
-    total = len(old) + len(tuned) + len(heldout_all) + len(heldout2_all) + len(heldout3_all)
-    held = len(heldout_all) + len(heldout2_all) + len(heldout3_all)
+    total = (len(old) + len(tuned) + len(heldout_all) + len(heldout2_all) + len(heldout3_all)
+             + len(heldout4_all))
+    held = len(heldout_all) + len(heldout2_all) + len(heldout3_all) + len(heldout4_all)
     print(f"corpus: {total} instructions ({len(old)} instructions.yaml + {len(tuned)} tuned, "
           f"{held} held out = {100 * held / total:.0f} %)")
     if dropped:
