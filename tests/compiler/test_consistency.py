@@ -189,3 +189,38 @@ def test_extra_check_hook_runs_after_builtins() -> None:
     issues = check_consistency(plan, SCENE, extra_checks=[reviewer])
     assert seen == [plan]
     assert [i.code for i in issues] == ["llm_review"]
+
+
+def test_a_speed_limit_alone_stretches_the_default_budget_and_raises_no_timing_issue() -> None:
+    # issue 13 / heldout2 x080: "put the green cube in the tray at no more than 5 cm/s" has no
+    # window; the 6 s default budget is one for the platform's top speed, not for 5 cm/s
+    data = {"instruction": "the green cube slowly into the tray", "subtasks": [
+        {"skill": "pick", "params": {"object": "green_cube"}, "description": "pick it"},
+        {"skill": "place", "params": {"object": "green_cube", "reference": "tray"},
+         "description": "put it in the tray"}],
+        "constraints": [{"kind": "speed_limit", "max_speed": 0.05}]}
+    plan = compile_plan(data, CATALOG, SCENE)
+    stretch = SCENE.platform.max_speed / 0.05
+    for sub in plan.subtasks:
+        assert math.isclose(sub.window.hi_s, CATALOG.get(sub.skill).duration * stretch)
+    cube, tray = SCENE.get("green_cube").position, SCENE.get("tray").position
+    assert math.dist(cube, tray) / 0.05 > CATALOG.get("place").duration  # the old false alarm
+    assert [i.code for i in check_consistency(plan, SCENE)
+            if i.code == "window_too_early"] == []
+
+
+def test_a_speed_limit_at_or_above_top_speed_keeps_the_default_budget() -> None:
+    data = {"instruction": "the green cube slowly into the tray", "subtasks": [{"skill": "pick", "params": {"object": "green_cube"}, "description": "pick it"}],
+            "constraints": [{"kind": "speed_limit", "max_speed": SCENE.platform.max_speed * 2}]}
+    plan = compile_plan(data, CATALOG, SCENE)
+    assert plan.subtasks[0].window.hi_s == CATALOG.get("pick").duration
+
+
+def test_a_user_deadline_too_short_for_the_speed_limit_is_still_reported() -> None:
+    data = {"instruction": "the green cube slowly into the tray", "subtasks": [
+        {"skill": "pick", "params": {"object": "green_cube"}, "description": "pick it"},
+        {"skill": "place", "params": {"object": "green_cube", "reference": "tray"},
+         "description": "put it in the tray", "constraints": [{"kind": "deadline", "by": 6}]}],
+        "constraints": [{"kind": "speed_limit", "max_speed": 0.05}]}
+    issues = issues_of(data)
+    assert [i.code for i in issues if i.code == "window_too_early"] == ["window_too_early"]

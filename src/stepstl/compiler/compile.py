@@ -4,7 +4,8 @@ For each subtask:
 
 1. The skill's goal (spatial atoms + gripper conditions) becomes one predicate per atom,
    ``channel >= 0``, conjoined; a ``goal_position`` constraint replaces the spatial atoms.
-2. The goal window: the skill's default budget ``[0, D]`` (subtask-anchored), or the
+2. The goal window: the skill's default budget ``[0, D]`` (subtask-anchored; ``D`` stretched by
+   ``max_speed / limit`` under a slower ``speed_limit``, :func:`default_budget`), or the
    intersection of the timing constraints (``time_window`` [a,b], ``deadline`` [0,by],
    ``not_before`` [after, after + D] unless an upper bound is given), anchored as they say.
    Seconds become steps with ``round(t / dt)``.
@@ -151,7 +152,7 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
     channels = _Channels()
     goal_phi = _conj([signal(channels.name(a.instance)) >= 0 for a in atoms])
 
-    window = _window(rs, by_kind, dt)
+    window = _window(rs, by_kind, dt, scene.platform.max_speed)
     lo, hi, h = window.lo, window.hi, window.hold
     end = hi + h
     anchor = window.anchor
@@ -216,7 +217,8 @@ def _compile_subtask(rs: ResolvedSubtask, scene: Scene, dt: float) -> PlanSubtas
     )
 
 
-def _window(rs: ResolvedSubtask, by_kind: dict[str, list[ResolvedConstraint]], dt: float) -> Window:
+def _window(rs: ResolvedSubtask, by_kind: dict[str, list[ResolvedConstraint]], dt: float,
+            max_speed: float) -> Window:
     skill = rs.skill
     hold_c = by_kind.get("hold_for")
     hold_s = hold_c[0].values["duration"] if hold_c else skill.hold
@@ -237,8 +239,20 @@ def _window(rs: ResolvedSubtask, by_kind: dict[str, list[ResolvedConstraint]], d
             else:
                 los.append(c.values["after"])
     lo_s = max(los) if los else 0.0
-    hi_s = min(his) if his else lo_s + skill.duration
+    hi_s = min(his) if his else lo_s + default_budget(skill.duration, by_kind, max_speed)
     return Window(_steps(lo_s, dt), _steps(hi_s, dt), anchor, lo_s, hi_s, _steps(hold_s, dt))
+
+
+def default_budget(duration: float, by_kind: dict[str, list[ResolvedConstraint]],
+                   max_speed: float) -> float:
+    """The goal window's length when no timing constraint bounds it: the skill's default
+    ``duration`` (a budget at the platform's ``max_speed``), stretched by ``max_speed / limit``
+    under a ``speed_limit`` below it, so that a slower motion the user asked for is not given the
+    budget of a fast one (issue 13: "at no more than 5 cm/s" alone was reported
+    ``window_too_early`` against the 6 s default)."""
+    limits = [c.values["max_speed"] for c in by_kind.get("speed_limit", [])]
+    slowest = min(limits, default=max_speed)
+    return duration * max(1.0, max_speed / slowest) if slowest > 0 else duration
 
 
 def _safe_entities(c: ResolvedConstraint, scene: Scene, own: set[str]) -> tuple[str, ...]:
