@@ -67,7 +67,7 @@ class Entry:
 
 
 def load(split: str) -> list[Entry]:
-    """The entries of ``corpus/<split>.yaml`` (``tuned``, ``heldout`` or ``heldout2``)."""
+    """The entries of ``corpus/<split>.yaml`` (``tuned``, ``heldout``, ``heldout2`` .. ``heldout4``)."""
     rows = yaml.safe_load((CORPUS_DIR / f"{split}.yaml").read_text(encoding="utf-8"))
     return [Entry(str(r[0]), str(r[1]), str(r[2]), str(r[3]), split) for r in rows]
 
@@ -293,5 +293,6 @@ def refusal_reason(exc: Exception) -> str:
 def refused_rightly(exc: Exception, want: str) -> bool:
     got = refusal_reason(exc)
     if want.startswith("unmapped:"):
-        return got.startswith("unmapped:") and want.split(":", 1)[1] in got
+        # the words are compared case-blind: the refusal quotes them as typed ("Quickly put")
+        return got.startswith("unmapped:") and want.split(":", 1)[1].lower() in got.lower()
     return got == want

@@ -179,3 +179,31 @@ def test_a_time_phrase_that_opens_the_next_clause_belongs_to_it(text):
     spec = plan(text)
     assert [c.kind for c in spec.subtasks[1].constraints] == []
     assert [c.kind for c in spec.subtasks[3].constraints] == ["deadline"]
+
+
+# --- round 4 (issue 13): notebook notation, terse orders, no loop on "let us" ---------------
+
+
+def test_notebook_notation_reads_as_words() -> None:
+    from stepstl.planner.rules.tokens import notation, tokenize
+
+    def words(text: str) -> list[str]:
+        return [t.word for t in notation(tokenize(text))]
+
+    assert words("Step 1: red cube -> tray.") == ["red", "cube", "to", "tray", "."]
+    assert words("1) wait 2 s; 2) go home") == ["wait", "2", "s", ";", "go", "home"]
+    assert words("put it there, t < 8 s") == ["put", "it", "there", ",", "by", "8", "s"]
+    assert words("cube to tray (deadline 6 s)") == ["cube", "to", "tray", "by", "6", "s"]
+    assert words("Task: go home. Trial 3: wait 1 s") == ["go", "home", ".", "wait", "1", "s"]
+
+
+def test_a_let_us_clause_is_refused_quickly_not_looped_on() -> None:
+    import time
+
+    from stepstl.planner.rules import draft
+
+    t0 = time.perf_counter()
+    with pytest.raises(FormalizationError) as exc:
+        draft(PlanRequest("Let us tidy up the table: put the red cube in the tray.", SCENE))
+    assert time.perf_counter() - t0 < 5.0  # it never returned before the fix
+    assert "Let us tidy up the table" in str(exc.value)

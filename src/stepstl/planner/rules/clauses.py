@@ -68,7 +68,11 @@ class ClauseParser(Reader):
                 w = self.w[self.i] = lemma
         if w in ("release", "let") or (w in ("drop",) and self.peek(1) in ("it", "them")
                                        and self.peek(2) in BOUNDARY + (None,)):
-            return self._release(start)
+            got = self._release(start)
+            if got is not None:
+                return got
+            if w == "let":  # "let us tidy up ...": not a release, and no other verb
+                return self._fail(start)
         if w in ("keep", "hold") and (self.peek(1) not in ("it", "them", "still", "there") or (
                 self.peek(1) in ("it", "them") and self.peek(2) in ("above", "over"))):
             got = self._carry_over(start)
@@ -104,15 +108,22 @@ class ClauseParser(Reader):
             self.i += 2 if self.peek(1) == "still" else 1
             self.take("another", "a further", "an additional", "an extra", "a further")
             self.take("for")
+            until = self.take("until", "till") is not None
             self.take("another", "a further", "an additional", "an extra")
             self.take("at least", "about", "around", "roughly", "exactly")
             d = self.duration()
             if d is None:
                 return self._fail(start)
-            return Clause("wait", "", start, value=d)
+            if until and previous is not None:  # the clock's time when it starts is unknown
+                return self._fail(start, "'wait until N s' is read only as the plan's first "
+                                  "step; say 'wait N s' or give the next step 'after N s'")
+            return Clause("wait", "", start, value=d)  # "wait until 4 s" first: wait 4 s
         home = self._home(start)
         if home is not None:
             return home
+        if w == "home" and (self.peek(1) is None or self.peek(1) in BOUNDARY):
+            self.i += 1  # "Home.": a terse order to go home
+            return Clause("home", "", start)
         if w == "hover":
             self.i += 1
             d = self.distance()
@@ -263,6 +274,9 @@ class ClauseParser(Reader):
                     "into", "onto"))):
             self.take(",")  # "Orange block into the basket.": a terse, verbless order
             links = 1
+        elif objs and not links and not self.wanted and start == self._line_start(start) and (
+                self.peek() in ("to", "on", "in")) and self._terse_target():
+            links = 1  # "Sponge to dish.", "Mug on board.", "red block -> dish"
         if not objs or not (links or self.wanted):
             self.i = save
             return None
@@ -271,6 +285,22 @@ class ClauseParser(Reader):
             self.i = save
             return None
         return self._alternatives(start, "place", objs, rels, self._order())
+
+    def _line_start(self, start: int) -> int:
+        """Where the sentence holding ``start`` begins (after a sentence end or a colon)."""
+        j = start
+        while j > 0 and self.w[j - 1] not in (".", ";", "!", "?", ":"):
+            j -= 1
+        return j
+
+    def _terse_target(self) -> bool:
+        """A verbless order's place: one entity phrase right after "to" / "on" / "in",
+        then the end of the clause (a comma, a sentence end, "then", "and")."""
+        got = read_phrase(self.w, self.i + 1, self.vocab, bare_colors=True)
+        if got is None:
+            return False
+        j = got[1]
+        return j >= len(self.w) or self.w[j] in BOUNDARY
 
     @staticmethod
     def _verb_form(word: str) -> bool:

@@ -146,7 +146,8 @@ class Extractor:
 
     def run(self) -> None:
         # protect waits ("wait at least 2 s" is a wait, not an earliest time)
-        wait = (rf"(?:wait|pause|stay still|hold still|remain still|sit still|stop)(?: for)?"
+        wait = (rf"(?:wait|pause|stay still|hold still|remain still|sit still|stop)"
+                rf"(?: for| until| till)?"
                 rf"(?: at least| about| around| roughly| exactly)? {_NUM} (?:{_TU})")
         waits = []
         for _m, a, b, _starts in self._find(wait):
@@ -324,6 +325,10 @@ class Extractor:
         self.consume(  # "at t=3" (tokens: "at 3 s"), "at 4 seconds", "at the 5 s mark"
             rf"(?:exactly |precisely |right )?at (?:exactly |precisely )?(?:the )?(?P<t>{_NUM}) "
             rf"(?P<u>{_TU})(?: mark)?(?: {_ANCHOR})?", at)
+        self.consume(  # "5 seconds from now" with no preposition before it: a point in time
+            r"(?<!within )(?<!in )(?<!by )(?<!before )(?<!after )(?<!than )(?<!under )"
+            r"(?<!to )(?<!and )(?<!- )(?<!at )(?<!for )(?<!first )(?<!between )(?<!from )"
+            rf"(?P<t>{_NUM}) (?P<u>{_TU}) from now", at)
         self.consume(  # "by the 7 second mark"
             rf"(?:by|before|no later than) the (?P<t>{_NUM} (?:{_TU})) mark",
             timed("deadline", "by"))

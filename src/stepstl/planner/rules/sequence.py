@@ -190,7 +190,10 @@ class Parser(ClauseParser):
                 last = alt if isinstance(alt, Clause) else last
                 separated = False
                 continue
+            before = self.i
             step = self.clause(last)
+            if step is None and self.i == before:  # never loop on words no reader takes
+                self._fail(before)
             if step is not None:
                 steps.append(step)
                 last = step if isinstance(step, Clause) else (

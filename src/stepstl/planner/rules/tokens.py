@@ -18,6 +18,7 @@ _CONTRACTIONS = {
     "shouldn't": ("should", "not"), "i'd": ("i", "would"), "i'm": ("i", "am"),
     "we'd": ("we", "would"), "let's": ("let", "us"), "you'd": ("you", "would"),
     "that's": ("that", "is"), "what's": ("what", "is"), "i'll": ("i", "will"),
+    "here's": ("here", "is"), "you're": ("you", "are"), "we're": ("we", "are"),
 }
 _TOKEN = re.compile(r"\d+(?:\.\d+)?|[a-z][a-z0-9_]*(?:'[a-z]+)?|[^\s\w]|_")
 SENTENCE_END = (".", ";", "!", "?")
@@ -151,6 +152,10 @@ FILLER_PHRASES: tuple[tuple[str, ...], ...] = tuple(sorted((tuple(p.split()) for
     "i would appreciate it if you would", "i would appreciate it if", "it would be great if",
     "it would be nice if", "it would be good if", "it'd be great if", "it'd be nice if",
     "would you be so kind as to", "do me a favour and", "do me a favor and", "your task is to", "the task is to", "your job is to",
+    "here is the plan", "here is the plan :", "here is what i need", "here is what i want",
+    "what i need is", "what i want is", "what i would like is", "when you get a chance",
+    "when you have a moment", "when you are done", "once you are done", "in that order",
+    "you must to", "you must", "you need to", "please you", "you have to",
 )), key=len, reverse=True))
 _FILLERS_BY_FIRST: dict[str, list[tuple[str, ...]]] = {}
 for _p in FILLER_PHRASES:
@@ -158,6 +163,54 @@ for _p in FILLER_PHRASES:
 #: Hedges dropped before a number ("about 5 cm", "roughly 2 s").
 HEDGES = frozenset({"about", "around", "roughly", "approximately", "approx", "some",
                     "circa", "nearly", "almost"})
+
+
+#: Lab-notebook labels that open a line ("Step 1:", "Task:", "1)"): dropped, the line's end kept.
+_LABELS = frozenset({"step", "task", "protocol", "trial", "run", "goal", "todo", "instruction",
+                     "instructions", "procedure"})
+
+
+def notation(toks: list[Tok]) -> list[Tok]:
+    """Lab-notebook notation read as words: "X -> Y" is "X to Y"; a label opening a line
+    ("Step 1:", "Task:", "Trial 3:", "1)", "2.") is dropped (a sentence end stands in its place,
+    so numbered steps stay apart); "t < 8 s" is "by 8 s"; "(deadline 6 s)" is "by 6 s"."""
+    words = [t.word for t in toks]
+    out: list[Tok] = []
+    i = 0
+    while i < len(toks):
+        w = words[i]
+        line_start = not out or out[-1].word in SENTENCE_END + (":",)
+        nxt = words[i + 1] if i + 1 < len(words) else ""
+        if w == "-" and nxt == ">":
+            out.append(Tok("to", toks[i].start, toks[i + 1].end))
+            i += 2
+            continue
+        if line_start and w in _LABELS and (nxt == ":" or (
+                q.is_number(nxt) and i + 2 < len(words) and words[i + 2] == ":")):
+            i += 2 if nxt == ":" else 3
+            if out and out[-1].word not in SENTENCE_END:
+                out.append(Tok(".", toks[i - 1].start, toks[i - 1].end))
+            continue
+        if line_start and q.is_number(w) and nxt == ")":
+            i += 2
+            continue
+        if w == "t" and nxt in ("<", "\u2264") and i + 2 < len(words) and q.is_number(words[i + 2]):
+            out.append(Tok("by", toks[i].start, toks[i + 1].end))
+            i += 2
+            continue
+        if w == "(" and nxt == "deadline":
+            out.append(Tok("by", toks[i].start, toks[i + 1].end))
+            i += 2
+            continue
+        if w == "(" and nxt in ("by", "within", "in", "before"):
+            i += 1
+            continue
+        if w == ")" and out and out[-1].word in q.TIME_UNITS:
+            i += 1
+            continue
+        out.append(toks[i])
+        i += 1
+    return out
 
 
 def drop_fillers(toks: list[Tok]) -> list[Tok]:
@@ -184,7 +237,7 @@ def drop_fillers(toks: list[Tok]) -> list[Tok]:
             continue
         out.append(toks[i])
         i += 1
-    return out
+    return notation(out)  # after the fillers: "Please step 1: ..."
 
 
 def merge_compounds(toks: list[Tok], compounds: dict[tuple[str, ...], str]) -> list[Tok]:
