@@ -177,7 +177,7 @@ class Extractor:
 
         self.consume(
             rf"{sc}{pre}(?:stay|staying|keep|keeping|remain|remaining) (?:at least )?"
-            rf"(?P<m2>{_NUM} (?:{_LU})) away from (?P<ents>{ents}){sc2}", avoid)
+            rf"(?P<m2>{_NUM} (?:{_LU})) (?:away )?from (?P<ents>{ents}){sc2}", avoid)
         self.consume(rf"{sc}{pre}(?:{_AV_VERB}) (?P<ents>{ents})(?:{_MARGIN})?{sc2}", avoid)
 
         def safe(m, starts, text):

@@ -7,7 +7,7 @@ import difflib
 import logging
 from typing import Any
 
-from stepstl.errors import FormalizationError, PlannerError
+from stepstl.errors import EntityReferenceError, FormalizationError, PlannerError
 from stepstl.planner.base import PlanRequest
 from stepstl.planner.lexicon import Context, Vocabulary, listing
 from stepstl.planner.rules.grounding import Builder
@@ -94,6 +94,34 @@ def draft(request: PlanRequest, *, max_alternatives: int = 64) -> dict[str, Any]
     return got.model_dump(mode="json") if isinstance(got, TaskSpec) else got
 
 
+#: Verbs of robot-learning datasets for fixtures this platform has no skill for ("open the
+#: drawer", "turn on the lamp"): when their object is not in the scene either, the refusal is
+#: for the missing entity (the reason a user can act on first), not for the verb.
+_FIXTURE_VERBS = ("turn on", "turn off", "switch on", "switch off", "open", "close", "shut",
+                  "pull", "press", "wipe", "flip")
+
+
+def _missing_fixture(unmapped: list[tuple[str, str]], vocab: Vocabulary, scene_list: str,
+                     text: str) -> None:
+    """Raise :class:`EntityReferenceError` when an unmapped span is "<fixture verb> the <noun>"
+    and no entity of the scene is called that noun (see :data:`_FIXTURE_VERBS`)."""
+    heads: set[str] = set()
+    for noun in vocab.nouns:
+        heads |= {noun, noun + "s", noun + "es"}
+    for span, _why in unmapped:
+        words = span.lower().split()
+        verb = next((v for v in _FIXTURE_VERBS if words[:len(v.split())] == v.split()), None)
+        if verb is None:
+            continue
+        rest = words[len(verb.split()):]
+        if rest[:1] in (["the"], ["a"], ["an"]):
+            rest = rest[1:]
+        if len(rest) == 1 and rest[0].isalpha() and rest[0] not in heads:
+            raise EntityReferenceError(
+                f"'{rest[0]}' in '{span}' names nothing in the scene (no entity is called a "
+                f"'{rest[0]}'); the scene has: {scene_list}", phrase=rest[0])
+
+
 def _formalize(request: PlanRequest, max_alternatives: int, *,
                draft_only: bool) -> TaskSpec | dict[str, Any]:
     text = request.instruction
@@ -105,6 +133,7 @@ def _formalize(request: PlanRequest, max_alternatives: int, *,
     parser = Parser(text, toks, ex.used, ex.items, vocab, listing(scene.entities))
     steps = parser.sequence()
     if parser.unmapped:
+        _missing_fixture(parser.unmapped, vocab, listing(scene.entities), text)
         raise FormalizationError(
             "could not map " + ", ".join(f"'{u}'" + (f" ({why})" if why else _nearest(u))
                                          for u, why in parser.unmapped)
