@@ -278,3 +278,4 @@
 - [t262, sorting, "Turn off the light, then go home.", "!entity"]
 - [t263, tabletop, "Put the blue cube on the plate, but stay 6 cm from the stove.", "P blue_cube plate || {avoid stove 6}"]
 - [t264, sorting, "Put the red cube in the red bowl and keep 5 cm from the red bowl.", "!keepout"]
+- [t265, sorting, "Put the blue cube on the blue plate no later than 8 s from now.", "P blue_cube blue_plate {deadline 8}"]

@@ -328,6 +328,8 @@ class Extractor:
         self.consume(  # "5 seconds from now" with no preposition before it: a point in time
             r"(?<!within )(?<!in )(?<!by )(?<!before )(?<!after )(?<!than )(?<!under )"
             r"(?<!to )(?<!and )(?<!- )(?<!at )(?<!for )(?<!first )(?<!between )(?<!from )"
+            r"(?<!least )(?<!most )(?<!latest )(?<!earliest )(?<!until )(?<!till )(?<!upto )"
+            r"(?<!of )(?<!only )(?<!another )(?<!wait )(?<!pause )(?<!another )(?<!than )"
             rf"(?P<t>{_NUM}) (?P<u>{_TU}) from now", at)
         self.consume(  # "by the 7 second mark"
             rf"(?:by|before|no later than) the (?P<t>{_NUM} (?:{_TU})) mark",
