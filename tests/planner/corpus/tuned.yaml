@@ -254,7 +254,7 @@
 - [t238, sorting, "1) blue cube to blue plate; 2) wait 1 s; 3) go home.", "P blue_cube blue_plate; wait 1; home"]
 - [t239, kitchen, "Task: green_block -> white_bowl (deadline 9 s).", "P green_block white_bowl {deadline 9}"]
 - [t240, tabletop, "Run 2: put the blue cube on the plate, t < 7 s.", "P blue_cube plate {deadline 7}"]
-- [t241, sorting, "Home.", "home"]
+- [t241, sorting, "Home, please.", "home"]
 - [t242, desk, "Blue cup on green plate.", "P blue_cup green_plate"]
 - [t243, kitchen, "Let us tidy the counter.", "!unmapped:Let us tidy the counter"]
 - [t244, sorting, "Put the green cube in the green bowl 6 seconds from now.", "P green_cube green_bowl {window 5.5 6.5}"]
@@ -279,3 +279,4 @@
 - [t263, tabletop, "Put the blue cube on the plate, but stay 6 cm from the stove.", "P blue_cube plate || {avoid stove 6}"]
 - [t264, sorting, "Put the red cube in the red bowl and keep 5 cm from the red bowl.", "!keepout"]
 - [t265, sorting, "Put the blue cube on the blue plate no later than 8 s from now.", "P blue_cube blue_plate {deadline 8}"]
+- [t266, kitchen, "Close the gripper.", "!unmapped:close"]

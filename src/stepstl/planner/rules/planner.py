@@ -17,7 +17,7 @@ from stepstl.planner.rules.state import State
 from stepstl.planner.rules.timeline import check_timeline
 from stepstl.planner.rules.tokens import drop_fillers, merge_compounds, tokenize
 from stepstl.planner.rules.tree import Choice, Cond, Item, Once
-from stepstl.planner.rules.words import KNOWN_VERBS
+from stepstl.planner.rules.words import KNOWN_VERBS, STRUCTURE
 from stepstl.skills.catalog import CONSTRAINT_KINDS
 from stepstl.spec import validate
 from stepstl.spec.schema import TaskSpec
@@ -101,6 +101,11 @@ _FIXTURE_VERBS = ("turn on", "turn off", "switch on", "switch off", "open", "clo
                   "pull", "press", "wipe", "flip")
 
 
+#: The robot's own parts: "open the gripper" names no missing entity (the verb is unmapped).
+_ROBOT_PARTS = frozenset({"gripper", "grippers", "claw", "claws", "fingers", "jaws", "jaw",
+                          "hand", "effector", "tool"})
+
+
 def _missing_fixture(unmapped: list[tuple[str, str]], vocab: Vocabulary, scene_list: str,
                      text: str) -> None:
     """Raise :class:`EntityReferenceError` when an unmapped span is "<fixture verb> the <noun>"
@@ -116,7 +121,8 @@ def _missing_fixture(unmapped: list[tuple[str, str]], vocab: Vocabulary, scene_l
         rest = words[len(verb.split()):]
         if rest[:1] in (["the"], ["a"], ["an"]):
             rest = rest[1:]
-        if len(rest) == 1 and rest[0].isalpha() and rest[0] not in heads:
+        if len(rest) == 1 and rest[0].isalpha() and rest[0] not in heads \
+                and rest[0] not in STRUCTURE and rest[0] not in _ROBOT_PARTS:
             raise EntityReferenceError(
                 f"'{rest[0]}' in '{span}' names nothing in the scene (no entity is called a "
                 f"'{rest[0]}'); the scene has: {scene_list}", phrase=rest[0])
