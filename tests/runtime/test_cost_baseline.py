@@ -184,9 +184,11 @@ def test_reached_completion_ignores_the_window_the_goal_formula_has():
     ep = run(plan, PointEnv(), {"mpc": Straight(TARGET)},
              config=RunConfig(completion="reached", clause_recall=False), supervisors=[])
     assert ep.succeeded and ep.outcomes[0].end_step < 100  # long before the window opens
-    # the STL completion waits for the window instead
+    # under STL the completion belongs in the window (docs/timing.md): arriving before it
+    # opens breaks the not_before clause G[0,99](!goal)
     ep2 = run(plan, PointEnv(), {"mpc": Straight(TARGET)}, supervisors=[])
-    assert ep2.outcomes[0].end_step >= 100
+    assert not ep2.succeeded and ep2.feedback.constraint.kind == "not_before"
+    assert ep2.feedback.step < 100
 
 
 def test_cost_supervisor_recalls_with_the_scalar_cost_only(plan, tmp_path):

@@ -103,8 +103,9 @@ class CostMpcExecutor(MpcExecutor):
                         config, optimizer=optimizer,
                         problem=cost_problem(self.objective))
         self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
-        self._gripper = None
-        self._still = 0
+        # the same executor phases as the STL arm (set-down, departure, jaw axis, detour);
+        # the release is not gated by a not_before hold, which the cost target drops
+        self._begin(0)
 
 
 class CostSupervisor:

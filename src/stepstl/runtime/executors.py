@@ -147,6 +147,12 @@ class MpcExecutor:
         self._mpc = MPC(self._model_for(subtask), formula, self._signals(subtask, None, None),
                         self._mpc_config())
         self._mpc.reset(past=seen if len(seen) == len(names) and seen else None)
+        self._begin(self._release_from)
+
+    def _begin(self, release: int) -> None:
+        """Reset the per-subtask state of the executor's own phases (set-down, departure,
+        jaw axis, detour); the release may happen from local step ``release`` on."""
+        self._release_from = release
         self._gripper = None
         self._still = 0  # control steps in a row the commanded speed has been ~0
         self._descending = False  # the set-down's final descent onto the target has begun
