@@ -59,7 +59,9 @@ class Case:
         offset: ``(object, reference, dx, dy)``: the object rests at the reference's start + (dx, dy).
         inside: ``(object, container)``: the object rests inside the container's opening.
         on: ``(object, base)``: the object rests centred on the base (a stack).
-        keep_out: ``(entity, margin)``: the gripper and carried object stay out of its circle.
+        keep_out: ``(entity, margin)``: the gripper and carried object stay out of its circle
+            (``margin`` 0 for a plain "avoiding X": docs/semantics.md gives it no distance
+            beyond the footprints; the first version of this script assumed 5 cm).
         clearance: height the carried object keeps above other objects it passes over, m.
         speed: the tool's speed limit, m/s.
         window: ``(object, lo, hi)``: the object's last release happens in [lo, hi] s.
@@ -98,11 +100,11 @@ CASES: tuple[Case, ...] = (
     Case("put the blue cube in the tray", "receptacle", inside=(("blue_cube", "tray"),)),
     Case("Within 5 to 8 seconds, put the red cube 8 cm left of the pink mug while avoiding "
          "the stove", "timing+avoid", offset=(("red_cube", "pink_mug", -0.08, 0.0),),
-         keep_out=(("stove", 0.05),), window=(("red_cube", 5.0, 8.0),)),
+         keep_out=(("stove", 0.0),), window=(("red_cube", 5.0, 8.0),)),
     Case("put the red cube in the tray while avoiding the pink mug", "avoid",
-         inside=(("red_cube", "tray"),), keep_out=(("pink_mug", 0.05),)),
+         inside=(("red_cube", "tray"),), keep_out=(("pink_mug", 0.0),)),
     Case("put the green cube on the plate, avoiding the stove", "avoid",
-         inside=(("green_cube", "plate"),), keep_out=(("stove", 0.05),)),
+         inside=(("green_cube", "plate"),), keep_out=(("stove", 0.0),)),
     Case("put the blue cube on the plate, keeping 5 cm above the other objects", "clearance",
          inside=(("blue_cube", "plate"),), clearance=0.05),
     Case("put the red cube in the blue bowl, keeping 3 cm above the other objects",
