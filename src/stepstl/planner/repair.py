@@ -320,7 +320,11 @@ def _rise(fb: Any, scene: Any, clearance: float) -> Subtask | None:
             and math.hypot(x - e.position[0], y - e.position[1]) < e.geometry.radius + reach]
     if not tops:
         return None
-    below = 0.5 * scene.get(held).geometry.height if held in scene else 0.0
+    # the held object's bottom lies below the tool point by its half height and by how far
+    # below the tool it is gripped: at most the fingertips' depth (its centre is between them;
+    # a cube hangs about 1.3 cm under the simulated tcp, whose fingertips reach 2.2 cm)
+    below = (0.5 * scene.get(held).geometry.height + scene.platform.finger_depth
+             if held in scene else 0.0)
     height = max(tops) + clearance + below + 0.01
     if height <= z:
         return None  # already high enough over everything below

@@ -85,7 +85,7 @@ class CostMpcExecutor(MpcExecutor):
             raise RuntimeLoopError(
                 f"the plan's dt is {subtask.dt:g} s but the MPC model runs at {self.dt:g} s; "
                 "build CostMpcExecutor(dt=plan.dt)")
-        formula = tightened(formula, subtask, self.config.safety_margin)
+        formula = tightened(formula, subtask, self.config.invariant_margin)
         self.objective = cost_objective(subtask, weights=self.weights, formula=formula)
         names = sorted(formula.signals())
         seen = {n: np.asarray(past[n], float) for n in names if n in past}

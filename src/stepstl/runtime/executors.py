@@ -73,6 +73,11 @@ class MpcExecutorConfig:
             ``G(mu >= safety_margin)``, and the skill's guards with their predicted samples
             lowered by it, so that the arm's tracking error does not turn a plan that grazes a
             boundary into a monitored violation (the monitor checks ``mu >= 0``).
+        invariant_margin: the same for the user's invariant clauses (avoid, safe_height,
+            speed_limit, max_height), which the MPC plans as ``G(mu >= invariant_margin)``:
+            larger than the guards' margin, because a carry that hugs a safe height while its
+            set-down pulls it down loses up to about 5 mm to tracking, and the user's
+            constraints are what the run is judged on.
     """
 
     horizon: int = 20
@@ -87,6 +92,7 @@ class MpcExecutorConfig:
     home_yaw: float = 0.0
     seed: int = 0
     safety_margin: float = 0.004
+    invariant_margin: float = 0.004
 
 
 class MpcExecutor:
@@ -139,7 +145,7 @@ class MpcExecutor:
                 f"the plan's dt is {subtask.dt:g} s but the MPC model runs at {self.dt:g} s; "
                 "build MpcExecutor(dt=plan.dt)"
             )
-        formula = tightened(formula, subtask, self.config.safety_margin)
+        formula = tightened(formula, subtask, self.config.invariant_margin)
         self._release_from = release_from(formula, subtask)
         formula = arrive_early(formula, subtask, self._release_from)
         names = sorted(formula.signals())
@@ -176,6 +182,21 @@ class MpcExecutor:
                    and inst.kwargs["object"] == held]
         guarded = guard_channels(subtask)
         margin = self.config.safety_margin
+        # the set-down is the executor's final phase (see _set_down): away from the target the
+        # MPC plans the transport with set_down held at its current value, so that the goal does not pull
+        # the carried object down while it passes over others (a carry hugging a safe height
+        # on its way down lost several millimetres to tracking there)
+        down = [n for n, inst in subtask.channels.items()
+                if inst.predicate == "set_down" and held is not None
+                and inst.kwargs["object"] == held]
+        m = subtask.motion
+        target = None
+        if down and scene is not None and m is not None and m.moves == held:
+            if m.reference is None:
+                target = (float(m.point[0]), float(m.point[1]))
+            elif m.reference in scene:
+                ref = scene.get(m.reference).position
+                target = (ref[0] + m.offset[0], ref[1] + m.offset[1])
 
         def signals(states, actions):
             p = states[..., :3]
@@ -193,6 +214,16 @@ class MpcExecutor:
                 tol = float(subtask.channels[name].kwargs["tolerance"])
                 assumed = torch.full_like(out[name], tol)
                 out[name] = torch.cat([out[name][..., :1], assumed[..., 1:]], dim=-1)
+            if target is not None:
+                xy = p[..., :2] + torch.as_tensor(offset[:2], dtype=p.dtype)
+                c = torch.as_tensor(target, dtype=p.dtype)
+                far = torch.linalg.vector_norm(xy - c, dim=-1) > self.SET_DOWN_NEAR
+                for name in down:
+                    # far: the current sample's value (no pull down, and no step at the edge
+                    # of the near zone for a plan that arrives at the same height)
+                    z = out[name]
+                    z2 = torch.where(far, z[..., :1].expand_as(z), z)
+                    out[name] = torch.cat([z[..., :1], z2[..., 1:]], dim=-1)
             # The skills' guards get the safety margin on their predicted samples only (the
             # user's invariants get it in the formula, see tightened): a recorded sample inside
             # a guard's margin must not cap every later plan's robustness.
@@ -331,8 +362,10 @@ class MpcExecutor:
             return None
         return self.SPEED_FRACTION * self.config.v_max
 
-    #: a plan "idles" while its commanded speed is under this fraction of v_max
+    #: a plan "idles" while its commanded speed is under this fraction of v_max, and it does
+    #: not rise faster than IDLE_RISE (m/s)
     IDLE_FRACTION = 0.3
+    IDLE_RISE = 0.005
 
     def _eager(self, result, state: RobotState, subtask: PlanSubtask) -> np.ndarray | None:
         """The plan with its idle prefix cut out, or None when it has none.
@@ -354,8 +387,12 @@ class MpcExecutor:
         if fast.size == 0 or fast[0] == 0:
             return None
         k = int(fast[0])
+        if float(np.max(acts[:k, 2])) > self.IDLE_RISE:
+            return None  # a slow rise first (over what it passes): part of the path, not idling
         return np.concatenate([acts[k:], np.zeros_like(acts[:k])])
 
+    #: away from the target by more than this, the MPC plans with set_down assumed (m)
+    SET_DOWN_NEAR = 0.08
     #: the set-down's final descent starts with the carried object this close to the target
     #: in the table plane (and stops, hysteresis, beyond twice that), m
     DESCENT_NEAR = 0.012
@@ -433,7 +470,26 @@ class MpcExecutor:
         fast = float(np.linalg.norm(vxy))
         if fast > self.DESCENT_SPEED:
             vxy *= self.DESCENT_SPEED / fast
-        return np.array([vxy[0], vxy[1], vz])
+        v = np.array([vxy[0], vxy[1], vz])
+        if not self._keeps_clauses(scene, state, subtask, x, v):
+            self._descending = False
+            return None  # the descent would break a guard or invariant: the MPC goes on
+        return v
+
+    def _keeps_clauses(self, scene: Scene, state: RobotState, subtask: PlanSubtask,
+                       x: np.ndarray, v: np.ndarray) -> bool:
+        """Whether moving at ``v`` for one step keeps every guard and invariant channel
+        (avoid, safe height, the carry guards) above the safety margin, or no lower than it
+        is now: the executor's own phases answer to the same clauses as the MPC."""
+        names = sorted({n for c in subtask.clauses if c.kind == "guard" or c.kind in
+                        INVARIANT_KINDS for n in c.formula.signals()})
+        if not names:
+            return True
+        nxt = replace(state, ee_position=np.asarray(x, float) + v * self.dt)
+        now, then = subtask.signals(state, scene), subtask.signals(nxt, scene)
+        margin = self.config.safety_margin
+        return all(float(then[n]) >= min(float(now[n]), margin) for n in names
+                   if n in then and n in now)
 
     @staticmethod
     def _set_down_level(scene: Scene, subtask: PlanSubtask, held: str) -> float | None:
