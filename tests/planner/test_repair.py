@@ -93,8 +93,10 @@ def test_gripper_inside_the_zone_rises_first() -> None:
     assert (x, y) == pytest.approx(ee[:2], abs=1e-4)
     clearance = out.subtasks[1].constraints[0].clearance
     cube = SCENE.get("blue_cube").geometry.height
-    # above the mug's top by the new clearance, with the carried cube's lower half below the tool
-    assert z == pytest.approx(mug.top + clearance + cube / 2 + 0.01, abs=1e-4)
+    # above the mug's top by the new clearance, with the carried cube's bottom below the tool:
+    # its lower half, held at most the fingertips' depth under the tool point
+    below = cube / 2 + SCENE.platform.finger_depth
+    assert z == pytest.approx(mug.top + clearance + below + 0.01, abs=1e-4)
     assert rise.constraints == []
     assert [r.path for r in out.revisions] == ["$.subtasks[0]",
                                                "$.subtasks[1].constraints[0].clearance"]
