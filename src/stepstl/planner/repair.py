@@ -147,6 +147,16 @@ def repair(request: PlanRequest) -> TaskSpec:
                     path=f"$.constraints[{index}]", old=localized.model_dump(mode="json"),
                     new=None, reason=f"{why}: made local to every subtask after the recovery "
                                      "move, which starts inside its zone"))
+    if kind == "guard" and float(fb.margin) > -GUARD_NUDGE:
+        # a skill guard broken by a hair (the arm's tracking grazing a carry guard): a retry
+        # from the same pose would start violated and fail at once, so rise clear first
+        up = _lift_clear(fb, scene)
+        if up is not None:
+            front.append(up)
+            added.append(Revision(
+                path="$.subtasks[0]", old=None, new=up.description,
+                reason=f"{why}: a retry from where the guard broke would start violated; "
+                       f"{up.description} first"))
     held = (fb.robot or {}).get("held") if isinstance(fb.robot, Mapping) else None
     if redo and held is not None:
         # the hand is full and an earlier placement must be redone: set the held object down
@@ -334,6 +344,27 @@ def _rise(fb: Any, scene: Any, clearance: float) -> Subtask | None:
         note += f"; {short:.3f} m short of the clearance there"
     return Subtask(skill="move_to", params={"point": [round(v, 4) for v in point]},
                    description=f"rise to {point[2]:.3f} m, clear of what is below"
+                               + (f" ({note.lstrip('; ')})" if note else ""))
+
+
+#: a guard broken by less than this is answered by rising GUARD_RISE before the retry, m
+GUARD_NUDGE = 0.005
+GUARD_RISE = 0.03
+
+
+def _lift_clear(fb: Any, scene: Any) -> Subtask | None:
+    """A straight rise of ``GUARD_RISE`` from where the feedback's snapshot has the gripper
+    (kept in the workspace and the reach), or None without a position."""
+    robot = fb.robot if isinstance(fb.robot, Mapping) else {}
+    p = robot.get("ee_position")
+    if p is None:
+        return None
+    x, y, z = (float(v) for v in p)
+    point, note = admissible((x, y, z + GUARD_RISE), scene)
+    if point[2] <= z + 1e-3:
+        return None  # at the ceiling already
+    return Subtask(skill="move_to", params={"point": [round(v, 4) for v in point]},
+                   description=f"rise to {point[2]:.3f} m, clear of the guard"
                                + (f" ({note.lstrip('; ')})" if note else ""))
 
 

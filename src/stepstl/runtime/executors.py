@@ -182,10 +182,10 @@ class MpcExecutor:
                    and inst.kwargs["object"] == held]
         guarded = guard_channels(subtask)
         margin = self.config.safety_margin
-        # the set-down is the executor's final phase (see _set_down): away from the target the
-        # MPC plans the transport with set_down held at its current value, so that the goal does not pull
-        # the carried object down while it passes over others (a carry hugging a safe height
-        # on its way down lost several millimetres to tracking there)
+        # the set-down is the executor's final phase (see _set_down): over another entity's
+        # footprint the MPC plans with set_down held at its current value, so that the goal
+        # does not pull the carried object down while it passes over others (a carry hugging
+        # a safe height on its way down over a mug lost several millimetres to tracking there)
         down = [n for n, inst in subtask.channels.items()
                 if inst.predicate == "set_down" and held is not None
                 and inst.kwargs["object"] == held]
@@ -197,6 +197,15 @@ class MpcExecutor:
             elif m.reference in scene:
                 ref = scene.get(m.reference).position
                 target = (ref[0] + m.offset[0], ref[1] + m.offset[1])
+
+        # footprints the carried object must not be pulled down over: every entity with a
+        # height but the object itself and what it is set down on
+        over = []
+        if target is not None:
+            keep = {held} | {subtask.channels[n].kwargs.get("support") for n in down}
+            body = scene.get(held).geometry.radius if held in scene else 0.0
+            over = [(e.position[0], e.position[1], e.geometry.radius + body)
+                    for e in scene.entities if e.name not in keep and e.geometry.height > 0]
 
         def signals(states, actions):
             p = states[..., :3]
@@ -214,10 +223,12 @@ class MpcExecutor:
                 tol = float(subtask.channels[name].kwargs["tolerance"])
                 assumed = torch.full_like(out[name], tol)
                 out[name] = torch.cat([out[name][..., :1], assumed[..., 1:]], dim=-1)
-            if target is not None:
+            if target is not None and over:
                 xy = p[..., :2] + torch.as_tensor(offset[:2], dtype=p.dtype)
-                c = torch.as_tensor(target, dtype=p.dtype)
-                far = torch.linalg.vector_norm(xy - c, dim=-1) > self.SET_DOWN_NEAR
+                far = torch.zeros(xy.shape[:-1], dtype=torch.bool)
+                for cx, cy, r in over:
+                    c = torch.as_tensor((cx, cy), dtype=p.dtype)
+                    far = far | (torch.linalg.vector_norm(xy - c, dim=-1) < r)
                 for name in down:
                     # far: the current sample's value (no pull down, and no step at the edge
                     # of the near zone for a plan that arrives at the same height)
@@ -391,8 +402,6 @@ class MpcExecutor:
             return None  # a slow rise first (over what it passes): part of the path, not idling
         return np.concatenate([acts[k:], np.zeros_like(acts[:k])])
 
-    #: away from the target by more than this, the MPC plans with set_down assumed (m)
-    SET_DOWN_NEAR = 0.08
     #: the set-down's final descent starts with the carried object this close to the target
     #: in the table plane (and stops, hysteresis, beyond twice that), m
     DESCENT_NEAR = 0.012
