@@ -226,3 +226,19 @@ def test_backing_out_at_the_workspace_edge_goes_around_and_says_so() -> None:
     assert math.hypot(back[0] - stove.position[0], back[1] - stove.position[1]) > r
     assert "straight out would leave the workspace" in out.subtasks[0].description
     assert "straight out would leave the workspace" in out.revisions[0].reason
+
+
+def test_a_guard_grazed_by_a_hair_is_retried_after_a_rise() -> None:
+    ee = (0.1, 0.3, 0.08)
+    fb = feedback(LOCAL_SAFE, 1, "guard", margin=-0.0002, ee=ee, held="blue_cube")
+    out = repair(request(LOCAL_SAFE, fb, completed=1))
+    assert [s.skill for s in out.subtasks] == ["move_to", "place", "go_home"]
+    x, y, z = out.subtasks[0].params["point"]
+    assert (x, y) == pytest.approx(ee[:2]) and z == pytest.approx(ee[2] + 0.03)
+    assert out.subtasks[1] == LOCAL_SAFE.subtasks[1]  # the place itself is retried unchanged
+    assert any("would start violated" in r.reason for r in out.revisions)
+    assert validate(out, CATALOG, SCENE) == []
+    # a deep guard violation is no graze: retried without the rise
+    deep = repair(request(LOCAL_SAFE, feedback(LOCAL_SAFE, 1, "guard", margin=-0.02, ee=ee,
+                                               held="blue_cube"), completed=1))
+    assert [s.skill for s in deep.subtasks] == ["place", "go_home"]
