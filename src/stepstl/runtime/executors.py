@@ -192,11 +192,7 @@ class MpcExecutor:
         m = subtask.motion
         target = None
         if down and scene is not None and m is not None and m.moves == held:
-            if m.reference is None:
-                target = (float(m.point[0]), float(m.point[1]))
-            elif m.reference in scene:
-                ref = scene.get(m.reference).position
-                target = (ref[0] + m.offset[0], ref[1] + m.offset[1])
+            target = planar_target(m, scene)
 
         # footprints the carried object must not be pulled down over: every entity with a
         # height but the object itself and what it is set down on
@@ -318,7 +314,6 @@ class MpcExecutor:
         command and hands the MPC the capped plan and its sample, so that what it records as
         the past is what the arm did.
         """
-        import torch
 
         acts = np.asarray(result.actions, float).copy()
         speed = np.linalg.norm(acts[:, :3], axis=1)
@@ -455,13 +450,9 @@ class MpcExecutor:
         level = self._set_down_level(scene, subtask, held)
         if level is None:
             return None
-        if m.reference is not None:
-            if m.reference not in scene:
-                return None
-            ref = scene.get(m.reference).position
-            target = np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
-        else:
-            target = np.asarray(m.point[:2], float)
+        target = planar_target(m, scene)
+        if target is None:
+            return None
         offset = np.asarray(state.held_offset, float)
         err = target - (x[:2] + offset[:2])
         dist = float(np.linalg.norm(err))
@@ -703,13 +694,9 @@ class MpcExecutor:
         level = self._set_down_level(scene, subtask, held) if held in scene else None
         if palm is None or level is None or m is None:
             return None
-        if m.reference is not None:
-            if m.reference not in scene:
-                return None
-            ref = scene.get(m.reference).position
-            c = np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
-        else:
-            c = np.asarray(m.point[:2], float)
+        c = planar_target(m, scene)
+        if c is None:
+            return None
         half_len, half_w, above = palm
         obj = scene.get(held)
         bottom = (level + self.DESCENT_HOVER + 0.5 * obj.geometry.height
@@ -808,6 +795,18 @@ class MpcExecutor:
 #: Clause kinds whose invariants (``G``) the MPC plans with a safety margin in the formula: the
 #: user's constraints (the skills' guards get it on predicted samples, see guard_channels).
 INVARIANT_KINDS = ("avoid", "safe_height", "speed_limit", "max_height")
+
+
+def planar_target(m: Any, scene: Scene) -> np.ndarray | None:
+    """Where a subtask's motion sends what it moves, in the table plane, on the live scene:
+    the reference's pose plus the offset, or the absolute point; None when the reference is
+    not in the scene."""
+    if m.reference is None:
+        return np.asarray(m.point[:2], float)
+    if m.reference not in scene:
+        return None
+    ref = scene.get(m.reference).position
+    return np.array([ref[0] + m.offset[0], ref[1] + m.offset[1]])
 
 
 def _segment_gap(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
